@@ -383,6 +383,7 @@ HemisphereGrid makeHemisphereGrid(int nTheta, int nPhi) {
     g.nTheta = nTheta;
     g.nPhi = nPhi;
     const double dTheta = 0.5 * kPiD / nTheta, dPhi = kPiD / nPhi;
+    g.delta = dTheta;
     g.dir.reserve(std::size_t(nTheta) * std::size_t(nPhi));
     g.weight.reserve(std::size_t(nTheta) * std::size_t(nPhi));
     for (int y = 0; y < nTheta; ++y) {
@@ -400,7 +401,7 @@ HemisphereGrid makeHemisphereGrid(int nTheta, int nPhi) {
 }
 
 float hemisphereLambdaCap(const HemisphereGrid& grid) {
-    const double delta = 0.5 * kPiD / double(grid.nTheta);
+    const double delta = grid.delta;
     return float(std::min(4.0 / (delta * delta), 1e7));
 }
 
@@ -446,6 +447,8 @@ BrdfFitData makeBrdfFitData(const io::BrdfFunction& f, const BrdfBinLayout& layo
     for (const auto& v : d.target)
         if (!std::isfinite(v.x + v.y + v.z) || v.x < 0 || v.y < 0 || v.z < 0)
             throw std::runtime_error("BRDF gives a negative or non-finite value on the fitting grid");
+    d.pointWeight.reserve(d.target.size());
+    for (int b = 0; b < layout.bins; ++b) d.pointWeight.insert(d.pointWeight.end(), d.grid.weight.begin(), d.grid.weight.end());
     return d;
 }
 
@@ -459,6 +462,120 @@ BrdfFitData makeBrdfFitData(const io::BrdfTable& table, const BrdfBinLayout& lay
     return d;
 }
 
+HemisphereGrid BrdfFitData::binGrid(int bin) const {
+    HemisphereGrid g = grid;
+    for (std::size_t i = 0; i < g.size(); ++i) g.weight[i] = weight(bin, i);
+    return g;
+}
+
+namespace {
+
+// The distinct values of an angle in a measurement file (the files print 6 digits, so values
+// equal to 1e-4 rad are one level): sorted keys, each level's mean value, and the cell
+// boundaries halfway between levels, the first and last as wide outwards as inwards (clamped
+// to [0, hi]).
+struct Levels {
+    std::vector<long long> keys;
+    std::vector<double> value, bound;
+    static long long key(double a) { return std::llround(a * 1e4); }
+    Levels(const std::vector<double>& all, double hi) {
+        for (double a : all) keys.push_back(key(a));
+        std::sort(keys.begin(), keys.end());
+        keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
+        value.assign(keys.size(), 0.0);
+        std::vector<int> count(keys.size(), 0);
+        for (double a : all) {
+            value[index(a)] += a;
+            ++count[index(a)];
+        }
+        for (std::size_t k = 0; k < keys.size(); ++k) value[k] /= count[k];
+        const std::size_t n = keys.size();
+        bound.push_back(n < 2 ? 0.0 : std::max(0.0, value[0] - 0.5 * (value[1] - value[0])));
+        for (std::size_t k = 0; k + 1 < n; ++k) bound.push_back(0.5 * (value[k] + value[k + 1]));
+        bound.push_back(n < 2 ? hi : std::min(hi, value[n - 1] + 0.5 * (value[n - 1] - value[n - 2])));
+    }
+    std::size_t index(double a) const {
+        return std::size_t(std::lower_bound(keys.begin(), keys.end(), key(a)) - keys.begin());
+    }
+    std::size_t size() const { return keys.size(); }
+};
+
+// cos t0 - cos t1 without cancellation.
+double band(double t0, double t1) { return 2.0 * std::sin(0.5 * (t0 + t1)) * std::sin(0.5 * (t1 - t0)); }
+
+}  // namespace
+
+BrdfFitData makeMeasuredBrdfFitData(const std::vector<io::CornellSample>& samples, const std::string& source) {
+    auto bad = [&](const std::string& what) { throw std::runtime_error(source + ": " + what); };
+    if (samples.empty()) bad("no measurements");
+    // |phi_s| folded into [0, pi]: the configuration and its mirror image are one point.
+    auto folded = [](double phi) {
+        const double a = std::fmod(std::abs(phi), 2.0 * kPiD);
+        return a > kPiD ? 2.0 * kPiD - a : a;
+    };
+    std::vector<double> fixedAll, ringAll;
+    for (const auto& s : samples) {
+        if (Levels::key(s.phiI) != 0) bad("a measurement with phi_i = " + std::to_string(s.phiI) + ", expected 0");
+        fixedAll.push_back(s.thetaI);
+        ringAll.push_back(s.thetaS);
+    }
+    const Levels fixed(fixedAll, 0.5 * kPiD), rings(ringAll, 0.5 * kPiD);
+    if (rings.size() < 2) bad("the scattered directions lie on fewer than 2 rings");
+    std::vector<std::vector<double>> phiAll(rings.size());
+    for (const auto& s : samples) phiAll[rings.index(s.thetaS)].push_back(folded(s.phiS));
+
+    // The grid: every scattered direction, ring by ring, by |phi|; cells bounded halfway to the
+    // neighbours in both directions, x 2 for the mirror image (a ring of one direction, the
+    // pole, is the whole cap).
+    BrdfFitData d;
+    d.source = source;
+    d.grid.nTheta = int(rings.size());
+    d.grid.delta = (rings.value.back() - rings.value.front()) / double(rings.size() - 1);
+    std::vector<Levels> phis;
+    std::vector<std::size_t> ringStart;
+    for (std::size_t r = 0; r < rings.size(); ++r) {
+        phis.emplace_back(phiAll[r], kPiD);
+        const Levels& ph = phis.back();
+        ringStart.push_back(d.grid.size());
+        d.grid.nPhi = std::max(d.grid.nPhi, int(ph.size()));
+        const double t = rings.value[r];
+        for (std::size_t k = 0; k < ph.size(); ++k) {
+            const double p = ph.value[k];
+            const double p0 = k == 0 ? 0.0 : ph.bound[k], p1 = k + 1 == ph.size() ? kPiD : ph.bound[k + 1];
+            d.grid.dir.push_back(glm::vec3(glm::dvec3(std::sin(t) * std::cos(p), std::sin(t) * std::sin(p), std::cos(t))));
+            d.grid.weight.push_back(2.0 * band(rings.bound[r], rings.bound[r + 1]) * (p1 - p0));
+        }
+    }
+    const std::size_t n = d.grid.size();
+    d.layout.bins = int(fixed.size());
+    d.layout.gridTheta = std::max(2, d.grid.nTheta);
+    d.layout.gridPhi = std::max(2, d.grid.nPhi);
+    d.layout.maxThetaDeg = 90.0;
+    for (std::size_t b = 0; b < fixed.size(); ++b) {
+        const double to = fixed.value[b];
+        d.thetaO.push_back(to);
+        d.wo.push_back(glm::vec3(float(std::sin(to)), 0.0f, float(std::cos(to))));
+        d.binWeight.push_back(2.0 * kPiD * band(fixed.bound[b], fixed.bound[b + 1]));
+    }
+    // A configuration measured more than once (or with its mirror image) gets the mean.
+    std::vector<glm::dvec3> sum(fixed.size() * n, glm::dvec3(0.0));
+    std::vector<int> count(fixed.size() * n, 0);
+    for (const auto& s : samples) {
+        const std::size_t r = rings.index(s.thetaS);
+        const std::size_t k = fixed.index(s.thetaI) * n + ringStart[r] + phis[r].index(folded(s.phiS));
+        sum[k] += s.rgb * std::cos(s.thetaS);
+        ++count[k];
+    }
+    d.target.assign(fixed.size() * n, glm::vec3(0.0f));
+    d.pointWeight.assign(fixed.size() * n, 0.0);
+    for (std::size_t k = 0; k < sum.size(); ++k)
+        if (count[k] > 0) {
+            d.target[k] = glm::vec3(sum[k] / double(count[k]));
+            d.pointWeight[k] = d.grid.weight[k % n];
+        }
+    return d;
+}
+
 double brdfRelativeError(const BrdfFitData& data, const BrdfModelFn& model, int threads) {
     threads = std::max(1, threads);
     const std::size_t n = data.grid.size();
@@ -469,8 +586,8 @@ double brdfRelativeError(const BrdfFitData& data, const BrdfModelFn& model, int 
             for (std::size_t i = 0; i < n; ++i) {
                 const glm::dvec3 d(data.target[std::size_t(b) * n + i]);
                 const glm::dvec3 r = model(b, i) - d;
-                e += data.grid.weight[i] * glm::dot(r, r);
-                q += data.grid.weight[i] * glm::dot(d, d);
+                e += data.weight(b, i) * glm::dot(r, r);
+                q += data.weight(b, i) * glm::dot(d, d);
             }
             err[std::size_t(th)] += data.binWeight[std::size_t(b)] * e;
             norm[std::size_t(th)] += data.binWeight[std::size_t(b)] * q;
@@ -569,7 +686,7 @@ BrdfFitResult fitBrdf(const BrdfFitData& data, const BrdfFitOptions& options) {
     for (int b = 0; b < data.layout.bins; ++b) {
         const glm::vec3 wo = data.wo[std::size_t(b)];
         const glm::vec3 mirror(-wo.x, -wo.y, wo.z);
-        LobeFitResult r = fitHemisphereLobes(data.grid, data.binTarget(b), options, warm, mirror);
+        LobeFitResult r = fitHemisphereLobes(data.binGrid(b), data.binTarget(b), options, warm, mirror);
         BrdfBinFit bf;
         bf.thetaO = data.thetaO[std::size_t(b)];
         bf.lobes = std::move(r.lobes);

@@ -73,13 +73,14 @@ int brdfBinIndex(double thetaO, int bins);
 struct HemisphereGrid {
     int nTheta = 0;
     int nPhi = 0;
+    double delta = 0;  // radians between neighbouring rows: what the grid resolves (pi/2 / nTheta)
     std::vector<glm::vec3> dir;
     std::vector<double> weight;
     std::size_t size() const { return dir.size(); }
 };
 HemisphereGrid makeHemisphereGrid(int nTheta, int nPhi);
 
-// The sharpest lobe the grid resolves: e^-2 of its peak one row (pi/2 / nTheta) away.
+// The sharpest lobe the grid resolves: e^-2 of its peak one row (grid.delta) away.
 // The fit's lambda_max is capped to it.
 float hemisphereLambdaCap(const HemisphereGrid& grid);
 
@@ -92,17 +93,40 @@ struct BrdfFitData {
     std::vector<glm::vec3> wo;      // per bin, (sin theta_o, 0, cos theta_o)
     std::vector<double> binWeight;  // per bin, outgoing solid angle of the bin's ring
     std::vector<glm::vec3> target;  // bins x points, point fastest
+    // bins x points: grid.weight, or 0 where the bin has no datum (beyond maxThetaDeg, or a
+    // configuration that was not measured). Every fit and metric weighs points by it.
+    std::vector<double> pointWeight;
     std::string source;
     std::uint64_t inputHash = 0;    // hashBrdfTable of the table (0 for a function)
     std::span<const glm::vec3> binTarget(int bin) const {
         return {target.data() + std::size_t(bin) * grid.size(), grid.size()};
     }
+    double weight(int bin, std::size_t point) const { return pointWeight[std::size_t(bin) * grid.size() + point]; }
+    HemisphereGrid binGrid(int bin) const;  // the grid with this bin's pointWeight
 };
 
 // Throws std::runtime_error naming the parameter on a bad layout.
 void validateLayout(const BrdfBinLayout& layout);
 BrdfFitData makeBrdfFitData(const io::BrdfFunction& f, const BrdfBinLayout& layout, int threads = 2);
 BrdfFitData makeBrdfFitData(const io::BrdfTable& table, const BrdfBinLayout& layout, int threads = 2);
+
+// The measurements themselves, no interpolation (Table 1). A Cornell file measures, for each
+// of a few fixed directions at phi = 0 (theta 10..80 degrees by 10), rings of scattered
+// directions over half the hemisphere (190 of them, phi_s in [-pi, pi] folded to |phi_s|),
+// except the retro-reflection configurations near the fixed direction. By reciprocity the
+// fixed direction is wo (one bin each, theta_o = its theta) and the scattered one wi, so the
+// target is rho * cos theta_s, as in the renderer.
+// - grid: the union of the scattered directions in phi in [0, pi]; each weighs twice the
+//   solid angle of its cell (ring boundaries halfway between rings, the outer ring as wide
+//   outwards as inwards; in a ring, halfway to the azimuthal neighbours). grid.delta is the
+//   mean ring spacing (8.8 degrees: lambda <= 170).
+// - bins: each weighs the solid angle of its ring of theta_o (boundaries halfway between the
+//   fixed thetas, the outer ones as wide outwards as inwards).
+// - A configuration missing from a bin has pointWeight 0; one measured twice (or with its
+//   mirror image) gets the mean.
+// Throws std::runtime_error naming `source` on no samples, a fixed phi other than 0, or
+// scattered directions on fewer than 2 rings.
+BrdfFitData makeMeasuredBrdfFitData(const std::vector<io::CornellSample>& samples, const std::string& source);
 
 // The error metric of both models (Table 1):
 //   sqrt( sum_b dOmega_o(b) sum_i dOmega_i |D - D~|^2  /  sum_b dOmega_o(b) sum_i dOmega_i |D|^2 )

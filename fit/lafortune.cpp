@@ -47,7 +47,7 @@ Points makePoints(const BrdfFitData& d) {
             p.P.push_back(wi.x * wo.x + wi.y * wo.y);
             p.Q.push_back(wi.z * wo.z);
             p.c.push_back(wi.z);
-            const double W = d.binWeight[std::size_t(b)] * d.grid.weight[i];
+            const double W = d.binWeight[std::size_t(b)] * d.weight(b, i);
             p.W.push_back(W);
             p.D.push_back(D);
             p.norm2 += W * glm::dot(D, D);
@@ -215,6 +215,13 @@ double lafortuneRelativeError(const BrdfFitData& data, const LafortuneModel& mod
 
 LafortuneFitResult fitLafortune(const io::BrdfFunction& brdf, const BrdfFitData& data,
                                 const LafortuneFitOptions& o) {
+    BrdfBinLayout coarseLayout = o.coarse;
+    coarseLayout.maxThetaDeg = data.layout.maxThetaDeg;  // the same domain as the full data
+    return fitLafortune(makeBrdfFitData(brdf, coarseLayout, std::max(1, o.threads)), data, o);
+}
+
+LafortuneFitResult fitLafortune(const BrdfFitData& coarseData, const BrdfFitData& data,
+                                const LafortuneFitOptions& o) {
     if (o.lobes < 1 || o.lobes > 8) throw std::runtime_error("Lafortune lobes must be between 1 and 8");
     if (o.restarts < 1) throw std::runtime_error("Lafortune restarts must be at least 1");
     if (o.iterations < 1 || o.polishIterations < 0 || o.polish < 1)
@@ -222,9 +229,6 @@ LafortuneFitResult fitLafortune(const io::BrdfFunction& brdf, const BrdfFitData&
     if (o.threads < 1) throw std::runtime_error("threads must be at least 1");
     const auto start = Clock::now();
     const int threads = o.threads;
-    BrdfBinLayout coarseLayout = o.coarse;
-    coarseLayout.maxThetaDeg = data.layout.maxThetaDeg;  // the same domain as the full data
-    const BrdfFitData coarseData = makeBrdfFitData(brdf, coarseLayout, threads);
     const Points coarse = makePoints(coarseData);
     const Points fine = makePoints(data);
     if (!(fine.norm2 > 0)) throw std::runtime_error("Lafortune fit: the BRDF is zero on the grid");

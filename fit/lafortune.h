@@ -74,6 +74,10 @@ LafortuneFitResult fitLafortune(const io::BrdfFunction& brdf, const BrdfFitData&
                                 const LafortuneFitOptions& options);
 LafortuneFitResult fitLafortune(const io::BrdfTable& table, const BrdfFitData& data,
                                 const LafortuneFitOptions& options);
+// The restarts on `coarse`, the polish on `data` (options.coarse unused). Small data, such as
+// the measurements themselves (makeMeasuredBrdfFitData), can be passed as both.
+LafortuneFitResult fitLafortune(const BrdfFitData& coarse, const BrdfFitData& data,
+                                const LafortuneFitOptions& options);
 
 double lafortuneRelativeError(const BrdfFitData& data, const LafortuneModel& model, int threads = 2);
 

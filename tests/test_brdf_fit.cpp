@@ -389,6 +389,123 @@ TEST(Lafortune, FitsCornellNoBetterThanSrbfWithMoreParameters) {
     EXPECT_LT(sr.relativeError, lr.relativeError);
 }
 
+// ---- the measurements themselves (Table 1) --------------------------------------------
+
+namespace {
+
+const std::vector<srbf::io::CornellSample>& garnetSamples() {
+    static const std::vector<srbf::io::CornellSample> s = srbf::io::readCornellSamples(kGarnet);
+    return s;
+}
+
+// The garnet configurations with rho replaced by f(scattered, fixed).
+std::vector<srbf::io::CornellSample> synthetic(const std::function<glm::dvec3(glm::dvec3, glm::dvec3)>& f) {
+    std::vector<srbf::io::CornellSample> out = garnetSamples();
+    for (auto& s : out) {
+        const glm::dvec3 wi(std::sin(s.thetaS) * std::cos(s.phiS), std::sin(s.thetaS) * std::sin(s.phiS),
+                            std::cos(s.thetaS));
+        const glm::dvec3 wo(std::sin(s.thetaI), 0.0, std::cos(s.thetaI));
+        s.rgb = f(wi, wo);
+    }
+    return out;
+}
+
+}  // namespace
+
+TEST(BrdfMeasured, GarnetConfigurationsBecomeBinsGridAndWeights) {
+    const BrdfFitData d = makeMeasuredBrdfFitData(garnetSamples(), kGarnet);
+    ASSERT_EQ(d.layout.bins, 8);
+    ASSERT_EQ(d.grid.size(), 190u);  // 1 + 5 + 9 + ... + 37 directions on 10 rings
+    for (int b = 0; b < 8; ++b) EXPECT_NEAR(d.thetaO[std::size_t(b)], (10.0 + 10.0 * b) * kPi / 180, 1e-5);
+    // Cells tile the cap up to the outer ring's outer boundary (79.05 + (79.05 - 68.90) / 2),
+    // the bins the ring of theta_o in [5, 85] degrees.
+    double cells = 0, bins = 0;
+    for (double w : d.grid.weight) cells += w;
+    for (double w : d.binWeight) bins += w;
+    const double outer = (1.5 * 79.05 - 0.5 * 68.90) * kPi / 180;
+    EXPECT_NEAR(cells, 2 * kPi * (1 - std::cos(outer)), 2e-3);
+    // (the files print angles to 1e-6 rad: 10 degrees is 0.174533)
+    EXPECT_NEAR(bins, 2 * kPi * (std::cos(5 * kPi / 180) - std::cos(85 * kPi / 180)), 2e-5);
+    EXPECT_NEAR(d.grid.delta, 79.05 / 9 * kPi / 180, 1e-4);
+    // Every row is one (bin, point) with weight; the retro-reflection configurations are not.
+    std::size_t measured = 0;
+    for (int b = 0; b < 8; ++b)
+        for (std::size_t i = 0; i < d.grid.size(); ++i) {
+            const bool has = d.weight(b, i) > 0;
+            measured += has;
+            if (has) EXPECT_EQ(d.weight(b, i), d.grid.weight[i]);
+            else EXPECT_EQ(d.binTarget(b)[i], glm::vec3(0.0f));
+            if (glm::dot(d.grid.dir[i], d.wo[std::size_t(b)]) > std::cos(2 * kPi / 180)) {
+                EXPECT_FALSE(has);
+            }
+        }
+    EXPECT_EQ(measured, garnetSamples().size());
+    // The target of the first row: rho * cos theta_s at its scattered direction, mirrored into y >= 0.
+    const auto& s0 = garnetSamples()[0];
+    const glm::vec3 w0(float(std::sin(s0.thetaS) * std::cos(s0.phiS)), float(std::abs(std::sin(s0.thetaS) * std::sin(s0.phiS))),
+                       float(std::cos(s0.thetaS)));
+    int b0 = int(std::lround((s0.thetaI * 180 / kPi - 10) / 10));
+    bool found = false;
+    for (std::size_t i = 0; i < d.grid.size(); ++i)
+        if (glm::length(d.grid.dir[i] - w0) < 1e-4f) {
+            found = true;
+            const glm::vec3 want(s0.rgb * std::cos(s0.thetaS));
+            EXPECT_NEAR(d.binTarget(b0)[i].x, want.x, 1e-6f * want.x);
+            EXPECT_NEAR(d.binTarget(b0)[i].z, want.z, 1e-6f * want.z);
+        }
+    EXPECT_TRUE(found);
+}
+
+TEST(BrdfMeasured, BadStructureIsAClearError) {
+    EXPECT_NE(messageOf([] { makeMeasuredBrdfFitData({}, "x.brdf"); }).find("x.brdf: no measurements"), std::string::npos);
+    auto s = garnetSamples();
+    s[3].phiI = 0.5;
+    EXPECT_NE(messageOf([&] { makeMeasuredBrdfFitData(s, "y.brdf"); }).find("y.brdf: a measurement with phi_i"),
+              std::string::npos);
+}
+
+TEST(BrdfMeasured, BothModelsRecoverSyntheticDataOnTheMeasuredConfigurations) {
+    // SRBF lobes that are reciprocal in (wi, wo) are hard to write down; each bin is fitted on
+    // its own, so any per-bin lobes will do: a lobe at the mirror direction and a broad one.
+    const auto srbfTruth = [](glm::dvec3 wi, glm::dvec3 wo) {
+        const std::vector<BrdfLobe> lobes = {{glm::vec3(float(-wo.x), 0.0f, float(wo.z)), 40.0f, {0.9f, 0.5f, 0.3f}},
+                                             {glm::vec3(0.0f, 0.0f, 1.0f), 2.0f, {0.05f, 0.1f, 0.2f}}};
+        return glm::dvec3(evalBrdfLobes(lobes, glm::vec3(wi))) / wi.z;
+    };
+    const BrdfFitData sd = makeMeasuredBrdfFitData(synthetic(srbfTruth), "synthetic");
+    BrdfFitOptions o;
+    o.lobes = 2;
+    const auto sr = fitBrdf(sd, o);
+    EXPECT_LT(sr.relativeError, 1e-3);
+
+    LafortuneModel truth;
+    truth.lobes = {{-1.0, 0.9, 25.0, {0.9, 0.8, 0.7}}, {0.0, 1.0, 1.0, {0.1, 0.05, 0.02}}};
+    const BrdfFitData ld =
+        makeMeasuredBrdfFitData(synthetic([&](glm::dvec3 wi, glm::dvec3 wo) { return truth.eval(wi, wo); }), "synthetic");
+    LafortuneFitOptions lo;
+    lo.lobes = 2;
+    lo.restarts = 16;
+    const auto lr = fitLafortune(ld, ld, lo);
+    std::printf("measured configurations, synthetic: SRBF %.3g, Lafortune %.3g\n", sr.relativeError, lr.relativeError);
+    EXPECT_LT(lr.relativeError, 1e-3);
+}
+
+TEST(BrdfMeasured, GarnetSrbfBeatsLafortuneAsInTable1) {
+    // Table 1's ordering on the measurements of Garnet Red (bench_brdf_fit: SRBF 11.8 %,
+    // Lafortune 34.8 % with 100 restarts; 20 restarts here).
+    const BrdfFitData d = makeMeasuredBrdfFitData(garnetSamples(), kGarnet);
+    BrdfFitOptions o;
+    o.lobes = 5;
+    const auto sr = fitBrdf(d, o);
+    LafortuneFitOptions lo;
+    lo.restarts = 20;
+    const auto lr = fitLafortune(d, d, lo);
+    std::printf("garnet_red measurements: SRBF N=5 %.4f, Lafortune %.4f\n", sr.relativeError, lr.relativeError);
+    EXPECT_NEAR(sr.relativeError, brdfLobesRelativeError(d, sr.bins), 1e-12);
+    EXPECT_LT(sr.relativeError, 0.5 * lr.relativeError);
+    for (const auto& b : sr.bins) expectSane(b.lobes, o, sr.lambdaMax);
+}
+
 // ---- the lobe file --------------------------------------------------------------------
 
 namespace {

@@ -1,10 +1,12 @@
 // bench_brdf_fit: the figures of the measured-BRDF fitting issue (Tsai et al. 2008, Table 1):
 //   bench_brdf_fit [--scenes DIR] [--restarts 100] [--table-brdf garnet_red] [--max-n 8]
 //                  [--bins 32] [--skip-lafortune] [--skip-table]
-// Prints (1) the machine, (2) the time of the all-bins N = 5 SRBF fit of each material,
-// (3) Table 1: relative RMS error of rho * cos of the 3-lobe Lafortune fit and of the SRBF
-// fit (N = 5) for the four Cornell materials, beside the paper's numbers, and (4) the error
-// against N = 1..max-n for one material. Measured figures, not a timed test.
+// Prints (1) the machine, (2) Table 1 on the measurements themselves: relative RMS error of
+// rho * cos of the 3-lobe Lafortune fit and of the SRBF fit (N = 5) for the four Cornell
+// materials, beside the paper's numbers, at two sharpness caps, with the error of the
+// renderer's interpolated table at the same points, (3) the same Table 1 on the interpolated
+// table's 32-bin layout, with each fit's time, and (4) the error against N = 1..max-n for one
+// material. Measured figures, not a timed test.
 #include <chrono>
 #include <ctime>
 #include <cstdio>
@@ -93,6 +95,54 @@ int main(int argc, char** argv) {
             double laf = -1, srbf = -1, paperL, paperS, seconds = 0, lafSeconds = 0, laf60 = -1, srbf60 = -1;
             int rounds = 0;
         };
+        // Table 1 on the measurements themselves: both models fitted to, and measured on, the
+        // 1,439 measured configurations of each file (no interpolation). Both are capped at the
+        // sharpness the data resolves (lambda and the Lafortune exponent n <= 4 / delta^2); the
+        // metric depends strongly on that cap, so it is printed at the mean ring spacing (the
+        // default) and at half of it (about the azimuthal spacing).
+        std::printf("Table 1 on the measurements (makeMeasuredBrdfFitData): relative RMS error of rho*cos(theta_i)\n"
+                    "over the measured configurations, each weighted by its cell's solid angle, RGB; N = 5;\n"
+                    "lambda and Lafortune n capped at 4 / delta^2\n");
+        std::printf("%-26s %6s %7s %6s %12s %12s   %12s %12s   %8s %8s   %s\n", "material", "delta", "cap", "points",
+                    "Lafortune", "SRBF N=5", "paper Laf.", "paper SRBF", "SRBF s", "Laf. s",
+                    "(bins theta_o <= 60 deg: Lafortune, SRBF; the interpolated table, all bins)");
+        for (const double shrink : {1.0, 0.5})
+            for (const auto& m : mats) {
+                const std::string path = scenes + "/" + m.file + ".brdf";
+                auto data = srbf::fit::makeMeasuredBrdfFitData(srbf::io::readCornellSamples(path), path);
+                data.grid.delta *= shrink;
+                std::size_t points = 0;
+                for (double w : data.pointWeight) points += w > 0;
+                srbf::fit::BrdfFitOptions o = base;
+                o.lobes = 5;
+                const auto r = srbf::fit::fitBrdf(data, o);
+                const auto data60 = below(data, 60.0);
+                char laf[32] = "-", laf60[32] = "-";
+                double lafSeconds = 0;
+                if (!skipLafortune) {
+                    srbf::fit::LafortuneFitOptions lo;
+                    lo.restarts = restarts;
+                    lo.threads = base.threads;
+                    const auto lr = srbf::fit::fitLafortune(data, data, lo);
+                    std::snprintf(laf, sizeof laf, "%.1f%%", 100 * lr.relativeError);
+                    std::snprintf(laf60, sizeof laf60, "%.1f%%",
+                                  100 * srbf::fit::lafortuneRelativeError(data60, lr.model));
+                    lafSeconds = lr.seconds;
+                }
+                // How far io::loadCornell's interpolated table (what the renderer uses) is from
+                // the measurements it interpolates, in the same metric.
+                const srbf::io::BrdfTable table = srbf::io::loadCornell(path);
+                const double tableError = srbf::fit::brdfRelativeError(data, [&](int b, std::size_t i) {
+                    const glm::vec3 wi = data.grid.dir[i];
+                    return glm::dvec3(table.eval(wi, data.wo[std::size_t(b)])) * double(wi.z);
+                });
+                std::printf("%-26s %5.1f° %7.0f %6zu %12s %11.1f%%   %11.1f%% %11.1f%%   %7.2fs %7.1fs   (%s, %.1f%%; %.1f%%)\n",
+                            m.name, data.grid.delta * 180 / 3.14159265358979323846, r.lambdaMax, points, laf,
+                            100 * r.relativeError, m.paperLafortune, m.paperSrbf, r.seconds, lafSeconds, laf60,
+                            100 * srbf::fit::brdfLobesRelativeError(data60, r.bins), 100 * tableError);
+                std::fflush(stdout);
+            }
+        std::printf("\nThe same on the interpolated table (io::loadCornell, then the %d-bin layout):\n", layout.bins);
         std::vector<Row> rows;
         for (const auto& m : mats) {
             const std::string path = scenes + "/" + m.file + ".brdf";
