@@ -27,7 +27,7 @@ void addBenchMethods(CLI::App& app) {
     struct Args {
         std::string scene, reference, saveReference, methods = "cosine,env,brdf,mis,srbf", device, cache;
         int size = 128;
-        std::uint32_t spp = 16, referenceSpp = 1024, keep = 8;
+        std::uint32_t spp = 16, referenceSpp = 1024, keep = 8, sppPerPass = 4;
         render::SrbfFitSettings fit;
     };
     auto args = std::make_shared<Args>();
@@ -41,6 +41,10 @@ void addBenchMethods(CLI::App& app) {
     cmd->add_option("--reference", args->reference, "Read the reference EXR instead of rendering it");
     cmd->add_option("--save-reference", args->saveReference, "Write the rendered reference to this EXR");
     cmd->add_option("--methods", args->methods, "Comma-separated methods")->capture_default_str();
+    cmd->add_option("--spp-per-pass", args->sppPerPass,
+                    "Samples per GPU dispatch, every method (srbf builds its product set once per pixel per pass)")
+        ->capture_default_str()
+        ->check(CLI::Range(1u, 4096u));
     cmd->add_option("--keep", args->keep, "srbf: product lobes kept (n)")->capture_default_str()->check(CLI::Range(1u, kMaxKeptProducts));
     cmd->add_option("--env-lobes", args->fit.envLobes, "srbf: env lobes per map (M)")->capture_default_str();
     cmd->add_option("--brdf-lobes", args->fit.brdfLobes, "srbf: BRDF lobes per theta_o bin (N)")->capture_default_str();
@@ -85,12 +89,15 @@ void addBenchMethods(CLI::App& app) {
             std::printf("reference: mis, %u spp, GPU %.1f s\n", args->referenceSpp, st.gpuMs / 1000.0);
             if (!args->saveReference.empty()) io::writeExr(args->saveReference, reference);
         }
-        std::printf("%s, %dx%d, %u spp per method:\n", args->scene.c_str(), args->size, args->size, args->spp);
+        std::printf("%s, %dx%d, %u spp per method, %u per pass:\n", args->scene.c_str(), args->size, args->size, args->spp,
+                    args->sppPerPass);
         std::printf("  %-8s %12s %12s %12s %16s\n", "method", "GPU ms", "ms/spp", "relMSE", "relMSE x ms");
         for (std::size_t i = 0; i < methods.size(); ++i) {
             render::RenderStats st;
             const io::Image img =
-                renderer.render({.method = methods[i], .spp = args->spp, .seed = 1, .keepProducts = args->keep}, &st);
+                renderer.render({.method = methods[i], .spp = args->spp, .sppPerPass = args->sppPerPass, .seed = 1,
+                                 .keepProducts = args->keep},
+                                &st);
             const io::CompareResult c = io::compareImages(img, reference);
             std::printf("  %-8s %12.1f %12.2f %12.5f %16.2f\n", names[i].c_str(), st.gpuMs, st.gpuMs / args->spp,
                         c.relMse, c.relMse * st.gpuMs);

@@ -238,6 +238,12 @@ struct ProductSet {
     uint count;
 };
 
+// The theta_o bin of wo (local frame) among `bins` uniform over [0, pi/2) (fit/brdf_fit.h).
+SRBF_FN uint brdfLobeBin(uint bins, vec3 wo) {
+    float thetaO = atan(length(vec2(wo.x, wo.y)), wo.z);
+    return min(uint(thetaO / (0.5f * kPi) * float(bins)), bins - 1u);
+}
+
 // Forms the M x N products (eq. 10, in log space) of the env lobes with the material's BRDF
 // lobes for wo (theta_o bin, rotated by phi_o into the shading frame around ns), and keeps
 // the `keep` largest integrals. Amplitudes are luminances: the products only shape the pdf.
@@ -254,8 +260,7 @@ SRBF_FN ProductSet buildProducts(SCENE_PARAM MaterialGpu m, vec3 ns, vec3 wo, ui
     uint perBin = m.srbf.z;
     keep = min(keep, kMaxKeptProducts);
     if (bins == 0u || perBin == 0u || envLobes == 0u || keep == 0u) return ps;
-    float thetaO = atan(length(vec2(wo.x, wo.y)), wo.z);
-    uint bin = min(uint(thetaO / (0.5f * kPi) * float(bins)), bins - 1u);
+    uint bin = brdfLobeBin(bins, wo);
     float phiO = atan(wo.y, wo.x);
     for (uint k = 0u; k < perBin; ++k) {
         SgLobeGpu b = SCENE_LOBE(envLobes + m.srbf.x + bin * perBin + k);
@@ -298,6 +303,20 @@ SRBF_FN ProductSet buildProducts(SCENE_PARAM MaterialGpu m, vec3 ns, vec3 wo, ui
     }
     for (uint i = 0u; i < ps.count; ++i) ps.weight[i] /= sum;
     return ps;
+}
+
+// The sharpest of the material's BRDF lobes in the theta_o bin of wo (0 without lobes):
+// renderSample forms no products below kSrbfMinBrdfSharpness.
+SRBF_FN float brdfBinMaxSharpness(SCENE_PARAM MaterialGpu m, vec3 wo, uint envLobes) {
+    uint bins = m.srbf.y;
+    if (bins == 0u) return 0.0f;
+    uint bin = brdfLobeBin(bins, wo);
+    float sharpest = 0.0f;
+    for (uint k = 0u; k < m.srbf.z; ++k) {
+        SgLobeGpu b = SCENE_LOBE(envLobes + m.srbf.x + bin * m.srbf.z + k);
+        if (b.rgbLogLum.w >= -1.0e29f) sharpest = max(sharpest, b.axisSharpness.w);
+    }
+    return sharpest;
 }
 
 // Solid-angle pdf of sampleProducts: the mixture of the kept (normalised) lobes.
@@ -400,7 +419,10 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
         // Technique A: the product lobes (with an env share); technique B: BRDF sampling
         // (which keeps a cosine share); one sample each, combined by MIS (eq. 15).
         if (productsMaterial != s.material) {
-            products = buildProducts(SCENE_ARG m, s.ns, wo, pc.options2.y, pc.options2.z);
+            // Only BRDF lobes sharper than the env's own structure make products worth sampling
+            // (kSrbfMinBrdfSharpness); otherwise the set stays empty and A is env sampling.
+            bool sharp = brdfBinMaxSharpness(SCENE_ARG m, wo, pc.options2.y) >= kSrbfMinBrdfSharpness;
+            products = buildProducts(SCENE_ARG m, s.ns, wo, pc.options2.y, sharp ? pc.options2.z : 0u);
             productsMaterial = s.material;
         }
         ProductSet ps = products;

@@ -18,9 +18,21 @@ const uint kMethodSrbf = 4u;    // the paper's: SRBF product lobes (eq. 10, 16) 
 const uint kMaxKeptProducts = 16u;
 // ... and mixes in this share of env-map sampling: a fit by eq. 7 spends its lobes where the
 // squared error is, on a sun, and leaves broad sky light unmodelled; the texel distribution
-// covers it. Measured (bench methods, 64x64, 16 spp; relMSE): share 0 / 0.25 / 0.5 gave
-// pedestrian_overpass 0.26 / 0.017 / 0.013 and grace 0.030 (0.25) / 0.018 (0.5); mis: 0.011.
-const float kSrbfEnvShare = 0.5f;
+// covers it. The fitted env lobes are a much worse density for L than its texels (grace.hdr,
+// M = 97: relative variance of L / p over the sphere 8.1 with the lobes alone, 0.23 mixed
+// 50/50 with the texels; pedestrian_overpass 0.54 / 0.08), so the texels get the larger share.
+// Measured (64x64, 16 spp, mean of 8 seeds, relMSE on the bunny's pixels, Lambert floor
+// without products as below): share 0.25 / 0.5 / 0.75 / 0.9 gave grace 0.0035 / 0.0023 /
+// 0.0019 / 0.0018 and pedestrian_overpass (0.5) 0.0041 / (0.75) 0.0035 / (0.9) 0.0036;
+// mis 0.0020 and 0.0037.
+const float kSrbfEnvShare = 0.75f;
+// A theta_o bin whose BRDF lobes are all broader than this forms no products (technique A is
+// then env-map sampling alone): the products of such lobes with the env lobes are the env lobes
+// again, a worse density for the light than the texels, while BRDF sampling already covers
+// the cosine. A Lambert fit has lambda ~ 1.9 (and a weak ~ 11); Garnet Red 2.9 to 2594.
+// Measured on the Lambert floor (relMSE share of the image, grace / pedestrian_overpass):
+// with products 0.0143 / 0.0077, without 0.0091 / 0.0058 (mis 0.0091 / 0.0058).
+const float kSrbfMinBrdfSharpness = 20.0f;
 const uint kHeuristicBalance = 0u;
 const uint kHeuristicPower = 1u;
 const uint kAovNone = 0u;
