@@ -492,6 +492,97 @@ void optimizeSharpnessAndCoefficients(const Grid& g, std::vector<EnvLobe>& lobes
     }
 }
 
+// Stage 2b, on the last grid fitted only: the centres, bandwidths and coefficients together
+// (unnormalised axes, ln lambda, rgb >= 0, each with the Gauss-Newton scaling of its own stage).
+// The lobes that model a sun of a few texels on the full map overlap and must move together:
+// a centre step changes what sharpness and coefficient fit, so the alternation of stages 1
+// and 2 crawls there (pedestrian_overpass: the last level's rounds ended far from converged,
+// at whatever point the round cap cut them, and M = 20 ended worse than M = 10). Each lobe's
+// sharpness is capped by its starting axis (the bound) and by where its axis is at each
+// evaluation (Bounds::cap), so that it cannot hide between texel centres.
+void optimizeJoint(const Grid& g, std::vector<EnvLobe>& lobes, const Bounds& bounds, int iterations, int threads) {
+    const std::size_t m = lobes.size();
+    if (m == 0) return;
+    const float lambdaMin = bounds.lo;
+    std::vector<float> cap(m);
+    for (std::size_t j = 0; j < m; ++j) {
+        cap[j] = bounds.cap(g, lobes[j].axis);
+        lobes[j].sharpness = std::clamp(lobes[j].sharpness, lambdaMin, cap[j]);
+    }
+    EvalOut out;
+    evaluate(g, lobes, kDiag, threads, out);
+    const double e0 = out.error;
+    if (!(e0 > 0)) return;
+    const auto sa = preconditioner(out.diagAxis, e0);
+    const auto s = preconditioner(out.diagLogSharpness, e0);
+    const auto sc = preconditioner(out.diagCoef, e0);
+    const double lo = std::log(double(lambdaMin));
+    const Eigen::Index n = Eigen::Index(7 * m);
+    const double inf = std::numeric_limits<double>::infinity();
+    Vec x(n), lb(n), ub(n);
+    for (std::size_t j = 0; j < m; ++j) {
+        const Eigen::Index i = Eigen::Index(7 * j);
+        for (int c = 0; c < 3; ++c) {
+            x[i + c] = sa[j] * double(lobes[j].axis[c]);
+            lb[i + c] = -inf;
+            ub[i + c] = inf;
+        }
+        const double hi = std::log(double(cap[j]));
+        x[i + 3] = s[j] * std::clamp(std::log(double(lobes[j].sharpness)), lo, hi);
+        lb[i + 3] = s[j] * lo;
+        ub[i + 3] = s[j] * hi;
+        for (int c = 0; c < 3; ++c) {
+            x[i + 4 + c] = sc[j] * double(lobes[j].rgb[c]);
+            lb[i + 4 + c] = 0.0;
+            ub[i + 4 + c] = inf;
+        }
+    }
+    std::vector<EnvLobe> trial = lobes;
+    std::vector<glm::dvec3> unit(m);
+    std::vector<double> len(m);
+    auto set = [&](const Vec& v) {
+        for (std::size_t j = 0; j < m; ++j) {
+            const Eigen::Index i = Eigen::Index(7 * j);
+            glm::dvec3 a(v[i], v[i + 1], v[i + 2]);
+            a /= sa[j];
+            double nn = glm::length(a);
+            if (!(nn > 1e-12)) {
+                a = glm::dvec3(lobes[j].axis);
+                nn = 1.0;
+            }
+            unit[j] = a / nn;
+            len[j] = nn;
+            trial[j].axis = glm::vec3(unit[j]);
+            // The cap of where the axis is now: a lobe sliding between texel centres must not
+            // keep a sharpness the grid cannot see there while its coefficient grows.
+            const float capNow = std::min(cap[j], bounds.cap(g, trial[j].axis));
+            trial[j].sharpness = std::clamp(float(std::exp(v[i + 3] / s[j])), lambdaMin, std::max(lambdaMin, capNow));
+            for (int c = 0; c < 3; ++c) trial[j].rgb[c] = float(std::max(0.0, v[i + 4 + c] / sc[j]));
+        }
+    };
+    EvalOut ev;
+    StageTrace trace("joint");
+    auto f = [&](const Vec& v, Vec& grad) {
+        ++trace.evals;
+        set(v);
+        evaluate(g, trial, kGradAxis | kGradSharpness | kGradCoef, threads, ev);
+        for (std::size_t j = 0; j < m; ++j) {
+            const Eigen::Index i = Eigen::Index(7 * j);
+            const glm::dvec3 gx = ev.gradAxis[j];
+            const glm::dvec3 gv = (gx - unit[j] * glm::dot(unit[j], gx)) / len[j];
+            for (int c = 0; c < 3; ++c) grad[i + c] = gv[c] / (sa[j] * e0);
+            grad[i + 3] = ev.gradSharpness[j] * double(trial[j].sharpness) / (s[j] * e0);
+            for (int c = 0; c < 3; ++c) grad[i + 4 + c] = ev.gradCoef[j][c] / (sc[j] * e0);
+        }
+        return ev.error / e0;
+    };
+    const double best = minimizeKeepBest(f, x, lb, ub, stageParam(iterations, kStageDelta));
+    if (best < 1.0) {
+        set(x);
+        lobes = trial;
+    }
+}
+
 // Stage 3: the coefficients alone, exactly. E is quadratic in them, E = |D|^2 - 2 b.c + c.G c with the
 // Gram matrix G_ij = sum dOmega k_i k_j and b_i = sum dOmega k_i D (both over the same culled
 // kernels as evaluate), so one texel pass builds G and b, and L-BFGS-B with c >= 0 runs on
@@ -802,13 +893,15 @@ Bounds boundsFor(const Grid& g, const EnvFitOptions& o) {
 }
 
 // The paper's alternation on grid g from error e: (1) centres, (2) bandwidths with
-// coefficients, then the exact coefficients; stops when a round lowers the squared error by
+// coefficients, with `joint` (the last grid fitted) (2b) all three together, then the exact
+// coefficients; stops when a round lowers the squared error by
 // less than o.threshold of it, or after maxRounds. Returns the final error; `rounds` counts on.
 double runRounds(const Grid& g, std::vector<EnvLobe>& lobes, double e, const EnvFitOptions& o, int maxRounds,
-                 int& rounds, Clock::time_point start) {
+                 bool joint, int& rounds, Clock::time_point start) {
     for (int round = 1; round <= maxRounds && e > 0 && !lobes.empty(); ++round) {
         optimizeCenters(g, lobes, o.stageIterations, o.threads);
         optimizeSharpnessAndCoefficients(g, lobes, boundsFor(g, o), o.stageIterations, o.threads);
+        if (joint) optimizeJoint(g, lobes, boundsFor(g, o), o.stageIterations, o.threads);
         std::vector<EnvLobe> before = lobes;
         optimizeCoefficients(g, lobes, o.threads);
         double en = evaluateError(g, lobes, o.threads);
@@ -842,7 +935,7 @@ struct Core {
 // Initial guess (or warm start), then the paper's alternation until the squared error
 // improves by less than the threshold or maxRounds is reached.
 Core fitCore(const Grid& g, const EnvFitOptions& options, const std::vector<EnvLobe>* warm, int target,
-             Clock::time_point start) {
+             bool lastGrid, Clock::time_point start) {
     const EnvFitOptions& o = options;
     const Bounds b = boundsFor(g, o);
     Core core;
@@ -868,7 +961,7 @@ Core fitCore(const Grid& g, const EnvFitOptions& options, const std::vector<EnvL
     }
     core.initError = e;
     if (o.progress) o.progress({int(core.lobes.size()), 0, relative(e, g.norm2), seconds(start), g.width});
-    core.error = runRounds(g, core.lobes, e, o, o.maxRounds, core.rounds, start);
+    core.error = runRounds(g, core.lobes, e, o, o.maxRounds, lastGrid, core.rounds, start);
     return core;
 }
 
@@ -1003,7 +1096,7 @@ double refineLevel(const Grid& g, std::vector<EnvLobe>& lobes, const EnvFitOptio
         std::fprintf(stderr, "level %dx%d: %zu active, %zu frozen lobes, relative error %.5f -> %.5f\n", g.width,
                      g.height, active.size(), frozen.size(), relative(e, g.norm2), relative(ea, g.norm2));
     r.norm2 = g.norm2;  // progress reports stay relative to the map
-    ea = runRounds(r, active, ea, o, finalLevel ? std::max(o.refineRounds, o.maxRounds / 2) : o.refineRounds,
+    ea = runRounds(r, active, ea, o, finalLevel ? std::max(o.refineRounds, o.maxRounds / 2) : o.refineRounds, finalLevel,
                    rounds, start);
     std::vector<EnvLobe> merged = frozen;
     merged.insert(merged.end(), active.begin(), active.end());
@@ -1027,6 +1120,9 @@ EnvFitResult runFit(const io::Image& map, const EnvFitOptions& o, const std::vec
     Grid coarse = makeGrid(pyramid.back());
     coarse.texelCaps = pyramid.size() == 1;
     const Grid& g = coarse;
+    // No finer level follows the coarse fit: its rounds are the last grid's (with the joint stage).
+    const bool coarseIsLast = pyramid.size() == 1 || o.refineRounds == 0 ||
+                              (o.refineWidth > 0 && pyramid[pyramid.size() - 2].width > o.refineWidth);
 
     // Coarse to fine from a coarse fit: a few more rounds on each finer level up to
     // refineWidth, so that lobes sharper than the coarse texels (suns, lamps) find their true
@@ -1076,7 +1172,7 @@ EnvFitResult runFit(const io::Image& map, const EnvFitOptions& o, const std::vec
         int hiCount = 0;
         bool found = false;
         for (;;) {
-            Core c = fitCore(g, o, loCount ? &lo.lobes : nullptr, count, start);
+            Core c = fitCore(g, o, loCount ? &lo.lobes : nullptr, count, coarseIsLast, start);
             EnvFitResult r = finish(c);
             const bool exhausted = int(c.lobes.size()) < count;  // the pursuit found nothing more to model
             if (r.relativeError <= o.maxError || exhausted || count >= o.lobes) {
@@ -1091,7 +1187,7 @@ EnvFitResult runFit(const io::Image& map, const EnvFitOptions& o, const std::vec
         }
         while (found && hiCount - loCount > 1) {
             const int mid = loCount + (hiCount - loCount) / 2;
-            Core c = fitCore(g, o, loCount ? &lo.lobes : nullptr, mid, start);
+            Core c = fitCore(g, o, loCount ? &lo.lobes : nullptr, mid, coarseIsLast, start);
             EnvFitResult r = finish(c);
             if (r.relativeError <= o.maxError) {
                 hi = std::move(r);
@@ -1104,7 +1200,7 @@ EnvFitResult runFit(const io::Image& map, const EnvFitOptions& o, const std::vec
         res = std::move(hi);
         res.reachedMaxError = found;
     } else {
-        res = finish(fitCore(g, o, warm, o.lobes, start));
+        res = finish(fitCore(g, o, warm, o.lobes, coarseIsLast, start));
     }
     res.seconds = seconds(start);
     return res;

@@ -454,6 +454,43 @@ TEST(EnvFit, GraceLampsErrorFallsWithLobeCount) {
     EXPECT_LT(previous, 0.03);  // 100 lobes; one on each of the 100 brightest texels gives 0.012
 }
 
+// scenes/envmaps/pedestrian_overpass_1k.hdr box-filtered (solid-angle weighted 2x2 halvings, as
+// the fit's pyramid) to 256x128: 99.99 % of the squared norm is a sun of a few texels, fitted
+// on the last level (256x128, after the 128x64 coarse fit). Before the joint stage of the last
+// grid, the alternation of centres and bandwidths crawled there and the rounds ended wherever
+// the round cap cut them: 0.02090, 0.02103, 0.01972, 0.02019 for M = 3, 4, 5, 6 (M = 4 and 6
+// worse than 3 and 5; on the full map M = 20 was worse than M = 10). Now 0.0199, 0.0190,
+// 0.0184, 0.0172, 0.0168 for M = 2 ... 6 (not a guarantee: see fit/README.md).
+TEST(EnvFit, SunMapErrorDoesNotGrowWithLobeCount) {
+    Image map = srbf::io::readImage(fs::path(SRBF_SCENES) / "envmaps" / "pedestrian_overpass_1k.hdr");
+    ASSERT_EQ(map.width, 1024);
+    while (map.width > 256) {
+        Image half(map.width / 2, map.height / 2);
+        for (int y = 0; y < half.height; ++y) {
+            const double w0 = srbf::latlongTexelSolidAngle(2 * y, map.width, map.height);
+            const double w1 = srbf::latlongTexelSolidAngle(2 * y + 1, map.width, map.height);
+            for (int x = 0; x < half.width; ++x)
+                for (int c = 0; c < 3; ++c) {
+                    const double top = double(map.texel(2 * x, 2 * y)[c]) + map.texel(2 * x + 1, 2 * y)[c];
+                    const double bot = double(map.texel(2 * x, 2 * y + 1)[c]) + map.texel(2 * x + 1, 2 * y + 1)[c];
+                    half.texel(x, y)[c] = float((w0 * top + w1 * bot) / (2.0 * (w0 + w1)));
+                }
+        }
+        map = std::move(half);
+    }
+    double previous = 1.0;
+    for (int m : {2, 3, 4, 5, 6}) {
+        auto o = quiet(m);
+        SCOPED_TRACE("M = " + std::to_string(m));
+        const EnvFitResult r = srbf::fit::fitEnv(map, o);
+        expectSane(r, o);
+        EXPECT_EQ(r.fitWidth, 256);
+        EXPECT_LE(r.relativeError, previous);
+        previous = r.relativeError;
+    }
+    EXPECT_LT(previous, 0.018);  // was 0.0202 at M = 6
+}
+
 // ---- bad input -----------------------------------------------------------------------
 
 TEST(EnvFit, RejectsNonFiniteAndNegativeTexels) {

@@ -1,11 +1,12 @@
 // bench_fit: times `srbf fit env` on real maps and prints the figures of the fitting issue:
 //   bench_fit MAP... [--lobes 100] [--table 10,20,50,100,200] [--compare-init] [--fit-width 256]
-//                    [--narrow-texel-lobes]
+//                    [--narrow-texel-lobes] [--max-rounds N] [--stage-iterations N] [--threshold T]
 // Each map: the fit at --lobes (time, relative error on the full map and on the fitting grid),
-// the error against the lobe count (--table), and the greedy initial guess against the naive
-// start (--compare-init).
+// the error against the lobe count (--table; wall and process CPU time), and the greedy
+// initial guess against the naive start (--compare-init).
 #include <chrono>
 #include <cstdio>
+#include <ctime>
 #include <exception>
 #include <string>
 #include <vector>
@@ -19,12 +20,15 @@ namespace {
 struct Run {
     srbf::fit::EnvFitResult result;
     double seconds;
+    double cpuSeconds;  // process CPU time (all threads): less sensitive to other jobs on the machine
 };
 
 Run fit(const srbf::io::Image& map, srbf::fit::EnvFitOptions o) {
     const auto t0 = std::chrono::steady_clock::now();
-    Run r{srbf::fit::fitEnv(map, o), 0};
+    const std::clock_t c0 = std::clock();
+    Run r{srbf::fit::fitEnv(map, o), 0, 0};
     r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    r.cpuSeconds = double(std::clock() - c0) / CLOCKS_PER_SEC;
     return r;
 }
 
@@ -46,6 +50,8 @@ int main(int argc, char** argv) {
     app.add_option("--refine-rounds", base.refineRounds, "rounds per finer level");
     app.add_option("--threads", base.threads, "threads");
     app.add_option("--max-rounds", base.maxRounds, "rounds of the alternation at most");
+    app.add_option("--stage-iterations", base.stageIterations, "L-BFGS-B iterations per stage and round");
+    app.add_option("--threshold", base.threshold, "stop when a round lowers the squared error by less than this");
     app.add_flag("--narrow-texel-lobes", base.narrowTexelLobes,
                  "on the full map, lobes as sharp as their texel is narrow (EnvFitOptions::narrowTexelLobes)");
     try {
@@ -77,13 +83,15 @@ int main(int argc, char** argv) {
                             n.result.fitRelativeError, n.result.initRelativeError);
             }
             if (!table.empty()) {
-                std::printf("%6s %8s %10s %10s %10s %7s\n", "M", "kept", "rel.err", "fit-grid", "time[s]", "rounds");
+                std::printf("%6s %8s %10s %10s %10s %10s %7s\n", "M", "kept", "rel.err", "fit-grid", "time[s]", "cpu[s]",
+                            "rounds");
                 for (int m : table) {
                     auto t = base;
                     t.lobes = m;
                     const Run r = fit(map, t);
-                    std::printf("%6d %8zu %10.4f %10.4f %10.2f %7d\n", m, r.result.lobes.size(),
-                                r.result.relativeError, r.result.fitRelativeError, r.seconds, r.result.rounds);
+                    std::printf("%6d %8zu %10.5f %10.5f %10.2f %10.2f %7d\n", m, r.result.lobes.size(),
+                                r.result.relativeError, r.result.fitRelativeError, r.seconds, r.cpuSeconds,
+                                r.result.rounds);
                     std::fflush(stdout);
                 }
             }

@@ -41,7 +41,7 @@ double secondsSince(std::chrono::steady_clock::time_point t) {
 
 std::vector<fit::EnvLobe> envLobes(const scene::EnvMap& e, const SrbfFitSettings& s, const std::filesystem::path& dir) {
     std::ostringstream settings;
-    settings << "env v1 lobes=" << s.envLobes << " max_error=" << s.envMaxError;
+    settings << "env v2 lobes=" << s.envLobes << " max_error=" << s.envMaxError;
     const std::filesystem::path file = dir / ("env-" + key(hashFile(e.file), settings.str()) + ".lobes");
     if (s.useCache && std::filesystem::exists(file)) {
         const fit::EnvLobeFile f = fit::readEnvLobeFile(file);
