@@ -28,6 +28,11 @@ find_package(embree 3 REQUIRED)        # libembree-dev: the yardstick of `srbf b
 find_library(STB_LIBRARY stb REQUIRED)   # libstb-dev ships the implementations prebuilt
 find_path(STB_INCLUDE_DIR stb_image.h PATH_SUFFIXES stb REQUIRED)
 find_path(LBFGSPP_INCLUDE_DIR LBFGSB.h REQUIRED)   # liblbfgspp-dev, header-only
+# libglfw3-dev: optional, for `srbf preview` only; without it the command says so and fails.
+find_package(glfw3 3.3 QUIET)
+if(NOT glfw3_FOUND)
+  message(STATUS "GLFW 3 not found: srbf preview will be unavailable (install libglfw3-dev)")
+endif()
 
 include(cmake/shaders.cmake)
 

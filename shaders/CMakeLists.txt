@@ -4,4 +4,5 @@ srbf_add_shaders(srbf_kernels
   trace_rays.comp
   render.comp
   render_srbf.comp
+  preview_display.comp
 )

@@ -36,6 +36,8 @@ add_executable(srbf
   cmd_info.cpp
   cmd_compare.cpp
   cmd_render.cpp
+  cmd_preview.cpp
+  render_args.cpp
   cmd_bench_methods.cpp
   cmd_bench.cpp
   cmd_fit.cpp
@@ -43,6 +45,7 @@ add_executable(srbf
   bench/embree_trace.cpp
 )
 target_link_libraries(srbf PRIVATE srbf_render srbf_gpu srbf_io srbf_fit CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_link_libraries(srbf PRIVATE srbf_preview)
 target_link_libraries(srbf PRIVATE embree)  # bench/embree_trace.cpp only
 set_target_properties(srbf PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
 target_compile_definitions(srbf PRIVATE SRBF_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
@@ -57,3 +60,15 @@ add_library(srbf_render STATIC
 )
 target_include_directories(srbf_render PUBLIC ${CMAKE_SOURCE_DIR}/src)
 target_link_libraries(srbf_render PUBLIC srbf_gpu srbf_accel srbf_io srbf_scene srbf_fit)
+
+# The preview's display kernel needs no window (tested anywhere); the window needs GLFW.
+add_library(srbf_preview STATIC preview/display.cpp)
+target_include_directories(srbf_preview PUBLIC ${CMAKE_SOURCE_DIR}/src)
+target_link_libraries(srbf_preview PUBLIC srbf_render srbf_gpu)
+if(glfw3_FOUND)
+  target_sources(srbf_preview PRIVATE preview/preview.cpp)
+  target_link_libraries(srbf_preview PRIVATE glfw)
+  target_compile_definitions(srbf_preview PUBLIC SRBF_HAVE_GLFW=1)
+else()
+  target_compile_definitions(srbf_preview PUBLIC SRBF_HAVE_GLFW=0)
+endif()

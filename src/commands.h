@@ -8,6 +8,7 @@ namespace srbf::cli {
 void addInfo(CLI::App& app);
 void addCompare(CLI::App& app);
 void addRender(CLI::App& app);
+void addPreview(CLI::App& app);  // `srbf preview` (cmd_preview.cpp; src/preview/)
 void addFit(CLI::App& app);  // `srbf fit env` (cmd_fit.cpp)
 void addFitBrdf(CLI::App& fitGroup);  // `srbf fit brdf` (cmd_fit_brdf.cpp), called by addFit
 // `srbf bench` is a group: addBench adds it with `bench rays`. Another benchmark adds itself

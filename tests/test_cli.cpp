@@ -18,58 +18,18 @@
 
 #include <nlohmann/json.hpp>
 
+#include "cli_util.h"
 #include "io/image.h"
 
 namespace fs = std::filesystem;
 using srbf::io::Image;
+using srbf::test::Result;
+using srbf::test::readText;
+using srbf::test::runSrbf;
+using srbf::test::scratch;
+using srbf::test::writeText;
 
 namespace {
-
-fs::path scratch() {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    fs::path dir = fs::path(SRBF_TMP) / (std::string(info->test_suite_name()) + "." + info->name());
-    fs::remove_all(dir);
-    fs::create_directories(dir);
-    return dir;
-}
-
-std::string readText(const fs::path& p) {
-    std::ifstream in(p, std::ios::binary);
-    std::ostringstream s;
-    s << in.rdbuf();
-    return s.str();
-}
-
-void writeText(const fs::path& p, const std::string& s) {
-    std::ofstream out(p, std::ios::binary | std::ios::trunc);
-    out << s;
-}
-
-std::string quote(const std::string& s) {
-    std::string q = "'";
-    for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
-    return q + "'";
-}
-
-struct Result {
-    int rc = -1;
-    std::string out, err;
-};
-
-// Runs `srbf <args>` with stdout and stderr captured to files in `dir`.
-Result runSrbf(const std::vector<std::string>& args, const fs::path& dir) {
-    std::string cmd = quote(SRBF_EXE);
-    for (const auto& a : args) cmd += " " + quote(a);
-    const fs::path out = dir / "stdout.txt", err = dir / "stderr.txt";
-    // Appended piece by piece: `" >" + std::string` trips GCC 12's false -Wrestrict.
-    cmd.append(" >").append(quote(out.string())).append(" 2>").append(quote(err.string())).append(" </dev/null");
-    const int status = std::system(cmd.c_str());
-    Result r;
-    r.rc = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    r.out = readText(out);
-    r.err = readText(err);
-    return r;
-}
 
 void expectFailsNaming(const Result& r, const fs::path& file) {
     EXPECT_NE(r.rc, 0);

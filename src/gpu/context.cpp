@@ -32,7 +32,7 @@ bool hasInstanceExtension(const char* name) {
                        [&](const VkExtensionProperties& e) { return std::strcmp(e.extensionName, name) == 0; });
 }
 
-VkInstance createInstance(bool validation, bool debugUtils) {
+VkInstance createInstance(bool validation, bool debugUtils, const std::vector<std::string>& extra = {}) {
     VkApplicationInfo app{VK_STRUCTURE_TYPE_APPLICATION_INFO};
     app.pApplicationName = "srbf";
     app.apiVersion = VK_API_VERSION_1_2;
@@ -40,6 +40,7 @@ VkInstance createInstance(bool validation, bool debugUtils) {
     std::vector<const char*> extensions;
     if (validation) layers.push_back(kValidationLayer);
     if (debugUtils) extensions.push_back(VK_EXT_DEBUG_UTILS_EXTENSION_NAME);
+    for (const std::string& e : extra) extensions.push_back(e.c_str());
     VkInstanceCreateInfo ci{VK_STRUCTURE_TYPE_INSTANCE_CREATE_INFO};
     ci.pApplicationInfo = &app;
     ci.enabledLayerCount = std::uint32_t(layers.size());
@@ -63,15 +64,25 @@ std::vector<VkPhysicalDevice> physicalDevices(VkInstance instance) {
     return devices;
 }
 
-// The first queue family with compute, preferring a compute-only (async) one is not worth it
-// here: every submission waits.
-int computeQueueFamily(VkPhysicalDevice device, std::uint32_t* timestampBits) {
+bool hasDeviceExtension(VkPhysicalDevice device, const char* name) {
+    std::uint32_t count = 0;
+    SRBF_VK_CHECK(vkEnumerateDeviceExtensionProperties(device, nullptr, &count, nullptr));
+    std::vector<VkExtensionProperties> exts(count);
+    SRBF_VK_CHECK(vkEnumerateDeviceExtensionProperties(device, nullptr, &count, exts.data()));
+    return std::any_of(exts.begin(), exts.end(),
+                       [&](const VkExtensionProperties& e) { return std::strcmp(e.extensionName, name) == 0; });
+}
+
+// The first queue family with compute (and, where `canPresent` is given, presentation);
+// preferring a compute-only (async) one is not worth it here: every submission waits.
+int computeQueueFamily(VkPhysicalDevice device, std::uint32_t* timestampBits,
+                       const std::function<bool(std::uint32_t)>& canPresent = {}) {
     std::uint32_t count = 0;
     vkGetPhysicalDeviceQueueFamilyProperties(device, &count, nullptr);
     std::vector<VkQueueFamilyProperties> families(count);
     vkGetPhysicalDeviceQueueFamilyProperties(device, &count, families.data());
     for (std::uint32_t i = 0; i < count; ++i) {
-        if (families[i].queueFlags & VK_QUEUE_COMPUTE_BIT) {
+        if ((families[i].queueFlags & VK_QUEUE_COMPUTE_BIT) && (!canPresent || canPresent(i))) {
             if (timestampBits) *timestampBits = families[i].timestampValidBits;
             return int(i);
         }
@@ -134,21 +145,25 @@ std::string lower(std::string s) {
     return s;
 }
 
+// On the same line as the error: the CLI's errors are one line each.
 std::string listing(const std::vector<DeviceInfo>& infos) {
     std::string s;
     for (const DeviceInfo& d : infos)
-        s += "\n  " + std::to_string(d.index) + ": " + d.name + " (" + deviceTypeName(d.type) + ")";
+        s += std::string(s.empty() ? " " : ", ") + std::to_string(d.index) + ": " + d.name + " (" +
+             deviceTypeName(d.type) + ")";
     return s;
 }
 
-// `request`: "" (best by type), a decimal index, or a case-insensitive name substring.
-std::uint32_t chooseDevice(const std::vector<DeviceInfo>& infos, const std::string& request) {
+// `request`: "" (best by type), a decimal index, or a case-insensitive name substring, among
+// the devices with usable[i] set; `need` says what usable means ("a compute queue", ...).
+std::uint32_t chooseDevice(const std::vector<DeviceInfo>& infos, const std::vector<bool>& usable,
+                           const std::string& need, const std::string& request) {
     if (infos.empty()) throw VulkanError("no Vulkan physical device found (install mesa-vulkan-drivers for lavapipe)");
     if (request.empty()) {
         int best = -1;
         for (const DeviceInfo& d : infos)
-            if (d.hasComputeQueue && (best < 0 || typeRank(d.type) < typeRank(infos[best].type))) best = int(d.index);
-        if (best < 0) throw VulkanError("no Vulkan device has a compute queue:" + listing(infos));
+            if (usable[d.index] && (best < 0 || typeRank(d.type) < typeRank(infos[best].type))) best = int(d.index);
+        if (best < 0) throw VulkanError("no Vulkan device has " + need + ":" + listing(infos));
         return std::uint32_t(best);
     }
     bool numeric = std::all_of(request.begin(), request.end(), [](unsigned char c) { return std::isdigit(c); });
@@ -156,12 +171,12 @@ std::uint32_t chooseDevice(const std::vector<DeviceInfo>& infos, const std::stri
         unsigned long index = std::stoul(request);
         if (index >= infos.size())
             throw VulkanError("--device " + request + ": no such device index; devices are:" + listing(infos));
-        if (!infos[index].hasComputeQueue) throw VulkanError("--device " + request + ": device has no compute queue");
+        if (!usable[index]) throw VulkanError("--device " + request + ": the device lacks " + need);
         return std::uint32_t(index);
     }
     for (const DeviceInfo& d : infos)
-        if (lower(d.name).find(lower(request)) != std::string::npos && d.hasComputeQueue) return d.index;
-    throw VulkanError("--device " + request + ": no device with a compute queue matches; devices are:" +
+        if (lower(d.name).find(lower(request)) != std::string::npos && usable[d.index]) return d.index;
+    throw VulkanError("--device " + request + ": no device with " + need + " matches; devices are:" +
                       listing(infos));
 }
 
@@ -196,7 +211,10 @@ Context::Context(const ContextOptions& options) {
         throw VulkanError(std::string("validation requested but ") + kValidationLayer +
                           " is not installed (Debian package vulkan-validationlayers)");
     const bool debugUtils = options.validation && hasInstanceExtension(VK_EXT_DEBUG_UTILS_EXTENSION_NAME);
-    instance_ = createInstance(options.validation, debugUtils);
+    for (const std::string& e : options.instanceExtensions)
+        if (!hasInstanceExtension(e.c_str()))
+            throw VulkanError("the Vulkan loader lacks the instance extension " + e + " (needed to present to a window)");
+    instance_ = createInstance(options.validation, debugUtils, options.instanceExtensions);
     try {
         if (debugUtils) {
             VkDebugUtilsMessengerCreateInfoEXT ci{VK_STRUCTURE_TYPE_DEBUG_UTILS_MESSENGER_CREATE_INFO_EXT};
@@ -215,10 +233,22 @@ Context::Context(const ContextOptions& options) {
         std::vector<VkPhysicalDevice> devices = physicalDevices(instance_);
         std::vector<DeviceInfo> infos;
         for (std::uint32_t i = 0; i < devices.size(); ++i) infos.push_back(describe(devices[i], i));
-        const std::uint32_t chosen = chooseDevice(infos, options.device);
+        const bool present = bool(options.presentSupport);
+        std::vector<int> families(devices.size(), -1);
+        std::vector<bool> usable(devices.size(), false);
+        for (std::uint32_t i = 0; i < devices.size(); ++i) {
+            if (present && !hasDeviceExtension(devices[i], VK_KHR_SWAPCHAIN_EXTENSION_NAME)) continue;
+            std::function<bool(std::uint32_t)> canPresent;
+            if (present) canPresent = [&](std::uint32_t f) { return options.presentSupport(instance_, devices[i], f); };
+            families[i] = computeQueueFamily(devices[i], nullptr, canPresent);
+            usable[i] = families[i] >= 0;
+        }
+        const std::uint32_t chosen = chooseDevice(
+            infos, usable, present ? "a compute queue that can present to this display" : "a compute queue",
+            options.device);
         physical_ = devices[chosen];
         info_ = infos[chosen];
-        queueFamily_ = std::uint32_t(computeQueueFamily(physical_, nullptr));
+        queueFamily_ = std::uint32_t(families[chosen]);
         vkGetPhysicalDeviceMemoryProperties(physical_, &memory_);
 
         const float priority = 1.0f;
@@ -226,9 +256,14 @@ Context::Context(const ContextOptions& options) {
         queue.queueFamilyIndex = queueFamily_;
         queue.queueCount = 1;
         queue.pQueuePriorities = &priority;
+        const char* swapchain = VK_KHR_SWAPCHAIN_EXTENSION_NAME;
         VkDeviceCreateInfo dci{VK_STRUCTURE_TYPE_DEVICE_CREATE_INFO};
         dci.queueCreateInfoCount = 1;
         dci.pQueueCreateInfos = &queue;
+        if (present) {
+            dci.enabledExtensionCount = 1;
+            dci.ppEnabledExtensionNames = &swapchain;
+        }
         SRBF_VK_CHECK(vkCreateDevice(physical_, &dci, nullptr, &device_));
         vkGetDeviceQueue(device_, queueFamily_, 0, &queue_);
 

@@ -35,9 +35,18 @@ struct DeviceInfo {
 
 const char* deviceTypeName(VkPhysicalDeviceType type);
 
+// Whether queue family `family` of `device` can present to the window system: the interactive
+// preview passes glfwGetPhysicalDevicePresentationSupport, so that this file needs no GLFW.
+using PresentSupport = std::function<bool(VkInstance instance, VkPhysicalDevice device, std::uint32_t family)>;
+
 struct ContextOptions {
     bool validation = false;  // enable VK_LAYER_KHRONOS_validation; an error if it is missing
     std::string device;       // "" = best (discrete, integrated, virtual, CPU); else index or name substring
+    // Presentation, for the preview only (render and the tests leave both empty): extra instance
+    // extensions (the window system's surface extensions), and if presentSupport is set, the
+    // device must have a queue family with compute that can present, and gets VK_KHR_swapchain.
+    std::vector<std::string> instanceExtensions;
+    PresentSupport presentSupport;
 };
 
 class Context {
@@ -52,8 +61,12 @@ public:
     // All devices of a temporary instance, in Vulkan's enumeration order.
     static std::vector<DeviceInfo> listDevices();
 
+    VkInstance instance() const { return instance_; }
     VkDevice device() const { return device_; }
     VkPhysicalDevice physicalDevice() const { return physical_; }
+    // The one queue (compute; with ContextOptions::presentSupport also present) and its family.
+    VkQueue queue() const { return queue_; }
+    std::uint32_t queueFamily() const { return queueFamily_; }
     const DeviceInfo& info() const { return info_; }
 
     // Records into a fresh primary command buffer, submits it and waits. Returns the GPU time

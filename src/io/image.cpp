@@ -23,6 +23,7 @@
 #include <stb_image_write.h>
 
 #include "io/atomic_file.h"
+#include "lib/display.glsl"
 
 namespace srbf::io {
 
@@ -238,11 +239,7 @@ void checkImage(const std::filesystem::path& path, const Image& image) {
                        std::to_string(image.height) + " RGB");
 }
 
-std::uint8_t srgbByte(float linear) {
-    const float v = std::clamp(linear, 0.0f, 1.0f);
-    const float s = v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(v, 1.0f / 2.4f) - 0.055f;
-    return static_cast<std::uint8_t>(std::lround(s * 255.0f));
-}
+std::uint8_t srgbByte(float linear) { return static_cast<std::uint8_t>(std::lround(srgbEncode(linear) * 255.0f)); }
 
 }  // namespace
 

@@ -83,28 +83,43 @@ Renderer::Renderer(gpu::Context& context, const PreparedScene& scene)
                                  " elements)");
 }
 
+gpu::Buffer Renderer::createAccumulation() const {
+    const std::size_t pixels = std::size_t(scene_.camera.width) * std::size_t(scene_.camera.height);
+    gpu::Buffer accum(context_, pixels * sizeof(glm::vec4), VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+    std::vector<glm::vec4> zeros(pixels, glm::vec4(0.0f));
+    accum.upload(std::span<const glm::vec4>(zeros));
+    return accum;
+}
+
+double Renderer::renderPass(gpu::Buffer& accum, const RenderOptions& options, std::uint32_t firstSample,
+                            std::uint32_t samples) {
+    const scene::Camera& cam = scene_.camera;
+    if (samples == 0) throw std::invalid_argument("a render pass needs at least 1 sample");
+    if (options.method == kMethodSrbf && options.aov == kAovNone && scene_.envLobeCount == 0)
+        throw std::invalid_argument("--method srbf needs fitted SRBF lobes (setSrbfLobes)");
+    if (accum.size() != std::size_t(cam.width) * std::size_t(cam.height) * sizeof(glm::vec4))
+        throw std::invalid_argument("renderPass: the accumulation buffer does not match the camera's size");
+    const gpu::Buffer* buffers[] = {&nodes_, &tris_, &attrs_, &materials_, &envTexels_, &envmaps_, &accum, &dist_, &brdfTexels_, &lobes_};
+    const RenderPush pc = makeRenderPush(scene_, options, firstSample, samples);
+    gpu::Kernel& kernel = options.method == kMethodSrbf && options.aov == kAovNone ? srbfKernel_ : kernel_;
+    return kernel.run(buffers, gpu::groupsFor(std::uint64_t(cam.width), kRenderGroupSize),
+                      gpu::groupsFor(std::uint64_t(cam.height), kRenderGroupSize), 1, &pc, sizeof(pc));
+}
+
 io::Image Renderer::render(const RenderOptions& options, RenderStats* stats) {
     const scene::Camera& cam = scene_.camera;
     if (options.spp == 0) throw std::invalid_argument("--spp must be at least 1");
     if (options.method == kMethodSrbf && scene_.envLobeCount == 0)
         throw std::invalid_argument("--method srbf needs fitted SRBF lobes (setSrbfLobes)");
     const std::size_t pixels = std::size_t(cam.width) * std::size_t(cam.height);
-    gpu::Buffer accum(context_, pixels * sizeof(glm::vec4), VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
-    std::vector<glm::vec4> zeros(pixels, glm::vec4(0.0f));
-    accum.upload(std::span<const glm::vec4>(zeros));
+    gpu::Buffer accum = createAccumulation();
 
     const auto start = std::chrono::steady_clock::now();
     RenderStats s;
     const std::uint32_t total = options.aov != kAovNone ? 1u : options.spp;
     const std::uint32_t perPass = std::max(1u, std::min(options.sppPerPass, total));
-    const gpu::Buffer* buffers[] = {&nodes_, &tris_, &attrs_, &materials_, &envTexels_, &envmaps_, &accum, &dist_, &brdfTexels_, &lobes_};
-    for (std::uint32_t first = 0; first < total; first += perPass) {
-        const std::uint32_t n = std::min(perPass, total - first);
-        const RenderPush pc = makeRenderPush(scene_, options, first, n);
-        gpu::Kernel& kernel = options.method == kMethodSrbf && options.aov == kAovNone ? srbfKernel_ : kernel_;
-        s.gpuMs += kernel.run(buffers, gpu::groupsFor(std::uint64_t(cam.width), kRenderGroupSize),
-                               gpu::groupsFor(std::uint64_t(cam.height), kRenderGroupSize), 1, &pc, sizeof(pc));
-    }
+    for (std::uint32_t first = 0; first < total; first += perPass)
+        s.gpuMs += renderPass(accum, options, first, std::min(perPass, total - first));
     std::vector<glm::vec4> sums = accum.download<glm::vec4>(pixels);
     s.wallMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
 

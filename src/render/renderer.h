@@ -29,6 +29,17 @@ public:
 
     io::Image render(const RenderOptions& options, RenderStats* stats = nullptr);
 
+    // Progressive rendering for callers that show the passes as they come (the preview);
+    // render() is these two and a readback. createAccumulation: a zeroed buffer of one vec4 per
+    // pixel of the camera (rgb sum, w: dropped non-finite samples). renderPass: adds samples
+    // firstSample .. firstSample + samples - 1 into it (an AOV pass overwrites it with the AOV),
+    // in one dispatch, and waits; returns its GPU time in ms. The scene's camera is read at
+    // every pass, so a caller that owns the PreparedScene may move it between passes (then
+    // clear the accumulation); its width and height must stay those of the buffer.
+    gpu::Buffer createAccumulation() const;
+    double renderPass(gpu::Buffer& accum, const RenderOptions& options, std::uint32_t firstSample,
+                      std::uint32_t samples);
+
 private:
     gpu::Context& context_;
     const PreparedScene& scene_;

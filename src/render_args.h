@@ -1,0 +1,33 @@
+#pragma once
+// The options `srbf render` and `srbf preview` share (estimator, SRBF fits, device), and the
+// scene loading both do, so that the two commands cannot drift apart.
+#include <cstdint>
+#include <string>
+
+#include <CLI/CLI.hpp>
+
+#include "render/prepared_scene.h"
+#include "render/srbf_lobes.h"
+
+namespace srbf::cli {
+
+struct RenderArgs {
+    std::string scene, method = "mis", heuristic = "power", aov, device, cache;
+    std::uint32_t seed = 0, keep = 8;
+    bool validate = false, noCache = false;
+    render::SrbfFitSettings fit;
+};
+
+// Adds the positional scene and --method, --heuristic, --aov, --seed, --keep, the srbf fit
+// options (--env-lobes, --env-max-error, --brdf-lobes, --brdf-bins, --cache, --no-cache),
+// --device and --validate. Sample counts are each command's own.
+void addRenderArgs(CLI::App* cmd, RenderArgs& args);
+
+// The options above as the renderer takes them (spp and sppPerPass left at their defaults).
+render::RenderOptions renderOptions(const RenderArgs& args);
+
+// Loads and prepares args.scene, prints a one-line summary, and fits (or loads from the cache)
+// the SRBF lobes when `options` asks for --method srbf.
+render::PreparedScene loadPreparedScene(const RenderArgs& args, const render::RenderOptions& options);
+
+}  // namespace srbf::cli
