@@ -96,26 +96,6 @@ Grid makeGrid(const io::Image& map) {
     return g;
 }
 
-// Halves the map (2x2 box filter weighted by solid angle, so the integral is kept) while it
-// is wider than maxWidth and both sides are even.
-io::Image downsample(const io::Image& map, int maxWidth) {
-    io::Image cur = map;
-    while (maxWidth > 0 && cur.width > maxWidth && cur.width % 2 == 0 && cur.height % 2 == 0) {
-        io::Image half(cur.width / 2, cur.height / 2);
-        for (int y = 0; y < half.height; ++y) {
-            const double w0 = latlongTexelSolidAngle(2 * y, cur.width, cur.height);
-            const double w1 = latlongTexelSolidAngle(2 * y + 1, cur.width, cur.height);
-            for (int x = 0; x < half.width; ++x)
-                for (int c = 0; c < 3; ++c) {
-                    const double top = double(cur.texel(2 * x, 2 * y)[c]) + cur.texel(2 * x + 1, 2 * y)[c];
-                    const double bot = double(cur.texel(2 * x, 2 * y + 1)[c]) + cur.texel(2 * x + 1, 2 * y + 1)[c];
-                    half.texel(x, y)[c] = float((w0 * top + w1 * bot) / (2.0 * (w0 + w1)));
-                }
-        }
-        cur = std::move(half);
-    }
-    return cur;
-}
 
 // For each row, the lobes that can reach it (|theta_row - theta_axis| within the cutoff radius).
 std::vector<std::vector<int>> activeRows(const Grid& g, const std::vector<EnvLobe>& lobes) {
@@ -428,6 +408,17 @@ void optimizeCenters(const Grid& g, std::vector<EnvLobe>& lobes, int iterations,
     }
 }
 
+// Each lobe's sharpness cap where its axis is now (Bounds::cap), with the sharpness clamped
+// into [bounds.lo, cap].
+std::vector<float> clampSharpnessToCaps(const Grid& g, std::vector<EnvLobe>& lobes, const Bounds& bounds) {
+    std::vector<float> cap(lobes.size());
+    for (std::size_t j = 0; j < lobes.size(); ++j) {
+        cap[j] = bounds.cap(g, lobes[j].axis);
+        lobes[j].sharpness = std::clamp(lobes[j].sharpness, bounds.lo, cap[j]);
+    }
+    return cap;
+}
+
 // Stage 2: the bandwidths and the coefficients together, as ln lambda in [ln lambda_min,
 // ln lambda_max] and rgb >= 0 (a sharper lobe needs a larger coefficient to keep its energy,
 // so the two move together), with the same Gauss-Newton scaling.
@@ -438,11 +429,7 @@ void optimizeSharpnessAndCoefficients(const Grid& g, std::vector<EnvLobe>& lobes
     // Each lobe's upper bound follows its (now fixed) axis; a lobe the centres stage moved off
     // its texel is first brought back within what the grid sees there.
     const float lambdaMin = bounds.lo;
-    std::vector<float> cap(m);
-    for (std::size_t j = 0; j < m; ++j) {
-        cap[j] = bounds.cap(g, lobes[j].axis);
-        lobes[j].sharpness = std::clamp(lobes[j].sharpness, lambdaMin, cap[j]);
-    }
+    const std::vector<float> cap = clampSharpnessToCaps(g, lobes, bounds);
     EvalOut out;
     evaluate(g, lobes, kDiag, threads, out);
     const double e0 = out.error;
@@ -504,11 +491,7 @@ void optimizeJoint(const Grid& g, std::vector<EnvLobe>& lobes, const Bounds& bou
     const std::size_t m = lobes.size();
     if (m == 0) return;
     const float lambdaMin = bounds.lo;
-    std::vector<float> cap(m);
-    for (std::size_t j = 0; j < m; ++j) {
-        cap[j] = bounds.cap(g, lobes[j].axis);
-        lobes[j].sharpness = std::clamp(lobes[j].sharpness, lambdaMin, cap[j]);
-    }
+    const std::vector<float> cap = clampSharpnessToCaps(g, lobes, bounds);
     EvalOut out;
     evaluate(g, lobes, kDiag, threads, out);
     const double e0 = out.error;
@@ -1116,7 +1099,7 @@ EnvFitResult runFit(const io::Image& map, const EnvFitOptions& o, const std::vec
     std::vector<io::Image> pyramid{map};
     while (o.fitWidth > 0 && pyramid.back().width > o.fitWidth && pyramid.back().width % 2 == 0 &&
            pyramid.back().height % 2 == 0)
-        pyramid.push_back(downsample(pyramid.back(), pyramid.back().width - 1));
+        pyramid.push_back(downsampleEnvMap(pyramid.back(), pyramid.back().width - 1));
     Grid coarse = makeGrid(pyramid.back());
     coarse.texelCaps = pyramid.size() == 1;
     const Grid& g = coarse;
@@ -1207,6 +1190,25 @@ EnvFitResult runFit(const io::Image& map, const EnvFitOptions& o, const std::vec
 }
 
 }  // namespace
+
+io::Image downsampleEnvMap(const io::Image& map, int maxWidth) {
+    io::Image cur = map;
+    while (maxWidth > 0 && cur.width > maxWidth && cur.width % 2 == 0 && cur.height % 2 == 0) {
+        io::Image half(cur.width / 2, cur.height / 2);
+        for (int y = 0; y < half.height; ++y) {
+            const double w0 = latlongTexelSolidAngle(2 * y, cur.width, cur.height);
+            const double w1 = latlongTexelSolidAngle(2 * y + 1, cur.width, cur.height);
+            for (int x = 0; x < half.width; ++x)
+                for (int c = 0; c < 3; ++c) {
+                    const double top = double(cur.texel(2 * x, 2 * y)[c]) + cur.texel(2 * x + 1, 2 * y)[c];
+                    const double bot = double(cur.texel(2 * x, 2 * y + 1)[c]) + cur.texel(2 * x + 1, 2 * y + 1)[c];
+                    half.texel(x, y)[c] = float((w0 * top + w1 * bot) / (2.0 * (w0 + w1)));
+                }
+        }
+        cur = std::move(half);
+    }
+    return cur;
+}
 
 const char* toString(EnvInit init) { return init == EnvInit::Naive ? "naive" : "greedy"; }
 

@@ -100,6 +100,10 @@ EnvFitResult fitEnvFrom(const io::Image& map, const EnvFitOptions& options,
                         const std::vector<EnvLobe>& initial);
 
 // The lobes' sum at a direction (the same sgKernel as the fit).
+// Halves the map (2x2 box filter weighted by solid angle, so the integral is kept) while it
+// is wider than maxWidth and both sides are even: the fit's pyramid.
+io::Image downsampleEnvMap(const io::Image& map, int maxWidth);
+
 glm::vec3 evalEnvLobes(const std::vector<EnvLobe>& lobes, glm::vec3 w);
 
 // sqrt(E / sum dOmega |D|^2) of `lobes` against `map` (0 for a black map fitted by nothing).

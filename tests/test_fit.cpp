@@ -464,20 +464,7 @@ TEST(EnvFit, GraceLampsErrorFallsWithLobeCount) {
 TEST(EnvFit, SunMapErrorDoesNotGrowWithLobeCount) {
     Image map = srbf::io::readImage(fs::path(SRBF_SCENES) / "envmaps" / "pedestrian_overpass_1k.hdr");
     ASSERT_EQ(map.width, 1024);
-    while (map.width > 256) {
-        Image half(map.width / 2, map.height / 2);
-        for (int y = 0; y < half.height; ++y) {
-            const double w0 = srbf::latlongTexelSolidAngle(2 * y, map.width, map.height);
-            const double w1 = srbf::latlongTexelSolidAngle(2 * y + 1, map.width, map.height);
-            for (int x = 0; x < half.width; ++x)
-                for (int c = 0; c < 3; ++c) {
-                    const double top = double(map.texel(2 * x, 2 * y)[c]) + map.texel(2 * x + 1, 2 * y)[c];
-                    const double bot = double(map.texel(2 * x, 2 * y + 1)[c]) + map.texel(2 * x + 1, 2 * y + 1)[c];
-                    half.texel(x, y)[c] = float((w0 * top + w1 * bot) / (2.0 * (w0 + w1)));
-                }
-        }
-        map = std::move(half);
-    }
+    map = srbf::fit::downsampleEnvMap(map, 256);
     double previous = 1.0;
     for (int m : {2, 3, 4, 5, 6}) {
         auto o = quiet(m);
