@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "fit/brdf_fit.h"
 #include "io/brdf.h"
 
 namespace fs = std::filesystem;
@@ -445,9 +446,9 @@ TEST(Cornell, TableFollowsTheMeasurements) {
     EXPECT_NEAR(samples[0].thetaS, 0.573513, 1e-12);
     const CornellInterpolator interp(samples);
     BrdfTable t = loadCornell(p);
-    // Off the specular peak the data are smooth: the table, looked up at each measured
-    // configuration, stays within 10% of the measured luminance for most rows (the lookup is
-    // the nearest bin's centre, and the interpolator averages neighbouring measurements).
+    // The table, looked up at each measured configuration, stays within 10% of the measured
+    // luminance for most rows (the interpolant equals the data at the samples; the lookup is
+    // the nearest bin's centre, a little away from them).
     std::vector<double> rel;
     for (const CornellSample& s : samples) {
         dvec3 wi(std::sin(s.thetaI) * std::cos(s.phiI), std::sin(s.thetaI) * std::sin(s.phiI), std::cos(s.thetaI));
@@ -470,6 +471,86 @@ TEST(Cornell, TableFollowsTheMeasurements) {
         dvec3 wi = randomUpper(rng), wo = randomUpper(rng);
         dvec3 a = interp.eval(wi, wo), b = interp.eval(wo, wi);
         for (int c = 0; c < 3; ++c) EXPECT_NEAR(a[c], b[c], 1e-9 * std::max(a[c], 1e-12));
+    }
+}
+
+// pbrt-v2's IrregIsotropicBRDF lookup, the scheme loadCornell used before (Gaussian weights
+// exp(-100 d^2) in Marschner's coordinates within r^2 = 0.001 doubled until >= 3 samples),
+// by brute force, skipping samples within exclude2 of the query: the leave-one-out baseline.
+namespace {
+
+dvec3 marschnerPoint(const dvec3& wi, const dvec3& wo) {
+    const double sinI = std::hypot(wi.x, wi.y), sinO = std::hypot(wo.x, wo.y);
+    double dPhi = 0.0;
+    if (sinI > 0.0 && sinO > 0.0)
+        dPhi = std::acos(std::clamp((wi.x * wo.x + wi.y * wo.y) / (sinI * sinO), -1.0, 1.0));
+    return {sinI * sinO, dPhi / kPi, wi.z * wo.z};
+}
+dvec3 sampleDir(double theta, double phi) {
+    return {std::sin(theta) * std::cos(phi), std::sin(theta) * std::sin(phi), std::cos(theta)};
+}
+dvec3 pbrtV2Lookup(const std::vector<dvec3>& m, const std::vector<CornellSample>& samples, const dvec3& q,
+                   double exclude2) {
+    std::vector<double> d2(m.size());
+    std::vector<double> sorted;
+    for (std::size_t k = 0; k < m.size(); ++k) {
+        const dvec3 d = m[k] - q;
+        d2[k] = glm::dot(d, d);
+        if (d2[k] > exclude2) sorted.push_back(d2[k]);
+    }
+    std::sort(sorted.begin(), sorted.end());
+    const double needed = sorted[std::min<std::size_t>(2, sorted.size() - 1)];
+    double r2 = 0.001;
+    while (needed > r2 && r2 <= 1.5) r2 *= 2.0;
+    dvec3 sum(0.0);
+    double sumW = 0.0;
+    for (std::size_t k = 0; k < m.size(); ++k) {
+        if (d2[k] <= exclude2 || d2[k] > r2) continue;
+        const double w = std::exp(-100.0 * d2[k]);
+        sum += w * samples[k].rgb;
+        sumW += w;
+    }
+    return sumW > 0.0 ? sum / sumW : dvec3(0.0);
+}
+
+}  // namespace
+
+TEST(Cornell, TableReproducesTheMeasurementsAndPredictsHeldOutOnesNoWorse) {
+    // The metric of Table 1 (fit::brdfRelativeError on the measured configurations, relative
+    // RMS of rho * cos): loadCornell's table looked up at the measured configurations is within
+    // 5% of the data (measured 4.0/1.3/1.0/0.3%; pbrt-v2's kernel was at 77/57/67/76%), and
+    // the interpolant predicts each configuration from the others (leave-one-out) no worse
+    // than pbrt-v2's scheme does (measured 1.061/0.739/0.881/1.001 against
+    // 1.093/0.771/0.902/1.016). Every cell is finite and non-negative or kBrdfMissing.
+    for (const char* name : {"acryl_blue", "garnet_red", "krylon_blue", "cayman"}) {
+        const fs::path p = scenes() / "brdf" / (std::string(name) + ".brdf");
+        const std::vector<CornellSample> samples = readCornellSamples(p);
+        const srbf::fit::BrdfFitData data = srbf::fit::makeMeasuredBrdfFitData(samples, p.string());
+        const BrdfTable t = loadCornell(p);
+        std::size_t bad = 0;
+        for (float v : t.rgb) bad += !(std::isfinite(v) && (v >= 0.0f || v == kBrdfMissing));
+        EXPECT_EQ(bad, 0u) << name;
+        const double atSamples = srbf::fit::brdfRelativeError(data, [&](int b, std::size_t i) {
+            const vec3 wi = data.grid.dir[i];
+            return dvec3(t.eval(wi, data.wo[std::size_t(b)])) * double(wi.z);
+        });
+        const CornellInterpolator interp(samples);
+        std::vector<dvec3> m;
+        for (const CornellSample& s : samples)
+            m.push_back(marschnerPoint(sampleDir(s.thetaI, s.phiI), sampleDir(s.thetaS, s.phiS)));
+        constexpr double kExclude2 = 1e-9;  // the queried configuration only (neighbours >= 4.5e-3 away)
+        const double loo = srbf::fit::brdfRelativeError(data, [&](int b, std::size_t i) {
+            const dvec3 wi(data.grid.dir[i]);
+            return interp.eval(wi, dvec3(data.wo[std::size_t(b)]), kExclude2) * wi.z;
+        });
+        const double looPbrt = srbf::fit::brdfRelativeError(data, [&](int b, std::size_t i) {
+            const dvec3 wi(data.grid.dir[i]);
+            return pbrtV2Lookup(m, samples, marschnerPoint(wi, dvec3(data.wo[std::size_t(b)])), kExclude2) * wi.z;
+        });
+        std::printf("  %s: table at the measurements %.4f; leave-one-out %.4f (pbrt-v2 kernel %.4f)\n", name,
+                    atSamples, loo, looPbrt);
+        EXPECT_LT(atSamples, 0.05) << name;
+        EXPECT_LE(loo, looPbrt) << name;
     }
 }
 

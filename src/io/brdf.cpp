@@ -362,7 +362,7 @@ CornellInterpolator::CornellInterpolator(std::vector<CornellSample> samples) {
                                     std::cos(s.thetaS), s.phiS - s.phiI),
                           s.rgb});
     // Sorted by the first coordinate, so that a query scans outward from its own x and stops
-    // once (x_k - x)^2 alone exceeds the radius it needs.
+    // once (x_k - x)^2 alone exceeds the distance of the farthest neighbour it keeps.
     std::sort(points.begin(), points.end(), [](const Point& a, const Point& b) { return a.m.x < b.m.x; });
     for (const Point& p : points) {
         x_.push_back(p.m.x);
@@ -372,7 +372,7 @@ CornellInterpolator::CornellInterpolator(std::vector<CornellSample> samples) {
     }
 }
 
-glm::dvec3 CornellInterpolator::eval(const glm::dvec3& wi, const glm::dvec3& wo) const {
+glm::dvec3 CornellInterpolator::eval(const glm::dvec3& wi, const glm::dvec3& wo, double exclude2) const {
     const double sinI = std::hypot(wi.x, wi.y), sinO = std::hypot(wo.x, wo.y);
     double dPhi = 0.0;
     if (sinI > 0.0 && sinO > 0.0)
@@ -381,46 +381,58 @@ glm::dvec3 CornellInterpolator::eval(const glm::dvec3& wi, const glm::dvec3& wo)
     const std::ptrdiff_t n = std::ptrdiff_t(v_.size());
     if (n == 0) return glm::dvec3(0.0);
     const std::ptrdiff_t start = std::lower_bound(x_.begin(), x_.end(), q.x) - x_.begin();
-    auto dist2 = [&](std::ptrdiff_t k) {
-        double dx = x_[k] - q.x, dy = y_[k] - q.y, dz = z_[k] - q.z;
-        return dx * dx + dy * dy + dz * dz;
-    };
 
-    // The three smallest squared distances decide the search radius.
+    // The kNeighbors + 1 nearest samples (squared distance, index), ascending; samples within
+    // exclude2 of the query are skipped (leave-one-out).
+    constexpr int kKeep = kNeighbors + 1;
     const double inf = std::numeric_limits<double>::infinity();
-    double best[3] = {inf, inf, inf};
-    auto consider = [&](double d2) {
-        if (d2 >= best[2]) return;
-        if (d2 < best[1]) {
-            best[2] = best[1];
-            if (d2 < best[0]) {
-                best[1] = best[0];
-                best[0] = d2;
-            } else {
-                best[1] = d2;
-            }
-        } else {
-            best[2] = d2;
-        }
+    double bestD[kKeep];
+    std::ptrdiff_t bestK[kKeep];
+    for (int j = 0; j < kKeep; ++j) bestD[j] = inf, bestK[j] = -1;
+    auto consider = [&](std::ptrdiff_t k) {
+        const double dx = x_[k] - q.x, dy = y_[k] - q.y, dz = z_[k] - q.z;
+        const double d2 = dx * dx + dy * dy + dz * dz;
+        if (d2 >= bestD[kKeep - 1] || d2 <= exclude2) return;
+        int j = kKeep - 1;
+        for (; j > 0 && bestD[j - 1] > d2; --j) bestD[j] = bestD[j - 1], bestK[j] = bestK[j - 1];
+        bestD[j] = d2;
+        bestK[j] = k;
     };
-    for (std::ptrdiff_t k = start; k < n && sqrDiff(x_[k], q.x) <= best[2]; ++k) consider(dist2(k));
-    for (std::ptrdiff_t k = start - 1; k >= 0 && sqrDiff(x_[k], q.x) <= best[2]; --k) consider(dist2(k));
-    // pbrt-v2: r^2 = 0.001, doubled until more than 2 samples lie within it or r^2 > 1.5.
-    const double needed = best[std::min<std::ptrdiff_t>(2, n - 1)];
-    double r2 = 0.001;
-    while (needed > r2 && r2 <= 1.5) r2 *= 2.0;
+    for (std::ptrdiff_t k = start; k < n && sqrDiff(x_[k], q.x) < bestD[kKeep - 1]; ++k) consider(k);
+    for (std::ptrdiff_t k = start - 1; k >= 0 && sqrDiff(x_[k], q.x) < bestD[kKeep - 1]; --k) consider(k);
+    int found = 0;
+    while (found < kKeep && bestK[found] >= 0) ++found;
+    if (found == 0) return glm::dvec3(0.0);
+
+    // At a measured configuration (up to rounding): the mean of the samples there.
+    constexpr double kCoincident2 = 1e-20;
+    if (bestD[0] <= kCoincident2) {
+        glm::dvec3 sum(0.0);
+        int m = 0;
+        for (; m < found && bestD[m] <= kCoincident2; ++m) sum += v_[bestK[m]];
+        return sum / double(m);
+    }
+    // Modified Shepard weights w = ((R - d) / (R d))^2, R the distance of the (K+1)-th nearest
+    // sample (weight 0, so the interpolant is continuous where the neighbour set changes).
+    // With K or fewer samples in all, R is twice the farthest one's distance.
+    const int used = found == kKeep ? kNeighbors : found;
+    const double r = found == kKeep ? std::sqrt(bestD[kNeighbors]) : 2.0 * std::sqrt(bestD[found - 1]);
     glm::dvec3 sum(0.0);
     double sumW = 0.0;
-    auto accumulate = [&](std::ptrdiff_t k) {
-        double d2 = dist2(k);
-        if (d2 > r2) return;
-        double w = std::exp(-100.0 * d2);
-        sum += w * v_[k];
+    for (int j = 0; j < used; ++j) {
+        const double d = std::sqrt(bestD[j]);
+        const double t = std::max(0.0, r - d) / (r * d);
+        const double w = t * t;
+        sum += w * v_[bestK[j]];
         sumW += w;
-    };
-    for (std::ptrdiff_t k = start; k < n && sqrDiff(x_[k], q.x) <= r2; ++k) accumulate(k);
-    for (std::ptrdiff_t k = start - 1; k >= 0 && sqrDiff(x_[k], q.x) <= r2; --k) accumulate(k);
-    return sumW > 0.0 ? sum / sumW : glm::dvec3(0.0);
+    }
+    // All neighbours at the same distance as the (K+1)-th: their plain mean.
+    if (!(sumW > 0.0) || !std::isfinite(sumW)) {
+        sum = glm::dvec3(0.0);
+        for (int j = 0; j < used; ++j) sum += v_[bestK[j]];
+        return sum / double(used);
+    }
+    return sum / sumW;
 }
 
 BrdfTable loadCornell(const std::filesystem::path& path, CornellReport* report, std::uint32_t nThetaH,

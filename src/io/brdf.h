@@ -115,21 +115,60 @@ struct CornellReport {
 std::vector<CornellSample> readCornellSamples(const std::filesystem::path& path,
                                               CornellReport* report = nullptr);
 
-// Interpolation of scattered isotropic samples, after pbrt-v2's IrregIsotropicBRDF: each
-// sample becomes a point in Marschner's parameterisation
+// Interpolation of scattered isotropic samples. Each sample becomes a point in Marschner's
+// parameterisation, as in pbrt-v2's IrregIsotropicBRDF,
 //   (sin theta_i sin theta_o, |phi_i - phi_o| / pi, cos theta_i cos theta_o),
 // which is unchanged by swapping wi and wo (so every sample serves its reciprocal
-// configuration too) and by mirroring phi. A query is the Gaussian-weighted mean
-// sum w_k v_k / sum w_k, w_k = exp(-100 d_k^2), over the samples within squared distance r^2,
-// r^2 = 0.001 doubled until at least 3 samples fall inside (or r^2 > 1.5).
+// configuration too) and by mirroring phi. A query is the modified Shepard (inverse-distance)
+// interpolant of its K = kNeighbors nearest samples there,
+//   sum w_k v_k / sum w_k,  w_k = ((R - d_k) / (R d_k))^2,
+// R the distance of the (K+1)-th nearest sample (2 x the farthest's if there are K or fewer):
+// a convex combination (non-negative and finite), continuous (a sample enters or leaves the
+// neighbour set with weight 0), with zero slope at each sample, and equal to the data at a
+// measured configuration (the mean where samples coincide exactly).
+//
+// Why (measured on the four paper materials, scenes/brdf/; metric: fit::brdfRelativeError of
+// rho * cos on fit::makeMeasuredBrdfFitData, i.e. the relative RMS over the 1,439 measured
+// configurations; "at samples" is loadCornell's 90 x 90 x 180 table looked up there, "LOO"
+// predicts each configuration from the others (eval with exclude2), here and in the old one):
+//
+//   material      at samples: old   new    LOO: old   new    load s: old  new
+//   acryl_blue          77.1%  4.0%         1.093  1.061           0.40  0.44
+//   garnet_red          57.2%  1.3%         0.771  0.739           0.36  0.38
+//   krylon_blue         66.6%  1.0%         0.902  0.881           0.35  0.39
+//   cayman              75.9%  0.3%         1.016  1.001           0.38  0.38
+//
+// (load: the whole loadCornell, 2-core development machine, second of two runs; the first
+// runs varied 0.4-0.85 s for both.) The interpolant itself is exact at the samples; what
+// remains at them is the table's nearest-cell lookup (1 degree cells in theta_d and phi_d).
+// Distinct samples are at least 4.5e-3 apart in these coordinates (reciprocal pairs are not
+// measured at exactly the same point), so leave-one-out with exclude2 = 1e-9 removes only
+// the queried configuration.
+//
+// "old" is pbrt-v2's scheme, used until this change: Gaussian weights exp(-100 d^2) within
+// r^2 = 0.001 doubled until >= 3 samples. Its kernel is as wide as the sample spacing, so
+// every peak sample was averaged with much darker neighbours, and its neighbour set jumps
+// where the doubled radius changes, which shows as steps in rho * cos around the mirror
+// direction. A narrower Gaussian also reproduces the samples (exp(-3000 d^2) over all samples:
+// the interpolant itself 4.6/3.6/3.5/0.5% from them, LOO 1.075/0.716/0.867/1.001), but
+// between samples it is close to nearest-neighbour: flat plateaus with steps between them.
+// Shepard with K = 4, 8, 16, 32 (exponent 2) and K = 16 with exponent 1 or 3 differ in LOO
+// by at most 0.06 (K = 8, exponent 2 is within 0.03 of the best on each material); exponent 2
+// has zero slope at the samples, so the nearest-cell lookup next to a sample still returns
+// about its value. No scheme predicts held-out peak samples (LOO ~1 for acryl and cayman with
+// all of them): the rings do not resolve the peaks. A residual-correction pass was not tried,
+// because LOO leaves nothing for it to gain.
 class CornellInterpolator {
 public:
+    static constexpr int kNeighbors = 8;
     explicit CornellInterpolator(std::vector<CornellSample> samples);
-    glm::dvec3 eval(const glm::dvec3& wi, const glm::dvec3& wo) const;
+    // Samples within squared Marschner distance exclude2 of the query are ignored (< 0: none;
+    // 1e-9 leaves out just the sample(s) at a queried measured configuration: leave-one-out).
+    glm::dvec3 eval(const glm::dvec3& wi, const glm::dvec3& wo, double exclude2 = -1.0) const;
     std::size_t size() const { return v_.size(); }
 
 private:
-    std::vector<double> x_, y_, z_;  // Marschner coordinates, one entry per sample
+    std::vector<double> x_, y_, z_;  // Marschner coordinates, sorted by x, one entry per sample
     std::vector<glm::dvec3> v_;
 };
 

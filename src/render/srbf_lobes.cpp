@@ -69,7 +69,7 @@ std::vector<fit::EnvLobe> envLobes(const scene::EnvMap& e, const SrbfFitSettings
 std::vector<fit::BrdfBinFit> brdfLobes(const scene::Material& m, const SrbfFitSettings& s,
                                        const std::filesystem::path& dir) {
     std::ostringstream settings;
-    settings << "brdf v1 lobes=" << s.brdfLobes << " bins=" << s.brdfBins;
+    settings << "brdf v2 lobes=" << s.brdfLobes << " bins=" << s.brdfBins;
     std::string spec;
     std::uint64_t input;
     if (m.type == scene::Material::Type::Lambert) {
