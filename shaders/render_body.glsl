@@ -10,7 +10,15 @@ layout(std430, binding = 5) readonly buffer EnvMaps { EnvMapGpu envmaps[]; };
 layout(std430, binding = 7) readonly buffer Dist { float dist[]; };
 #define DIST_FETCH(i) dist[i]
 layout(std430, binding = 8) readonly buffer BrdfTexels { float brdfTexels[]; };
-layout(std430, binding = 9) readonly buffer Lobes { SgLobeGpu lobes[]; };
+// The SRBF lobes, two texels each: a uniform texel buffer, as the BVH, because lavapipe reads
+// those much faster than a storage buffer (buildProducts reads ~300 lobes per pixel).
+layout(binding = 9) uniform samplerBuffer uLobes;
+SgLobeGpu lobeFetch(uint i) {
+    SgLobeGpu l;
+    l.axisSharpness = texelFetch(uLobes, int(2u * i));
+    l.rgbLogLum = texelFetch(uLobes, int(2u * i + 1u));
+    return l;
+}
 vec3 brdfTableFetch(uint i) { return vec3(brdfTexels[3u * i], brdfTexels[3u * i + 1u], brdfTexels[3u * i + 2u]); }
 layout(std430, binding = 6) buffer Accum { vec4 accum[]; };  // rgb sum, number of dropped non-finite samples
 #include "lib/integrator.glsl"

@@ -10,6 +10,8 @@
 #include <cstdio>
 #include <filesystem>
 #include <functional>
+#include <random>
+#include <vector>
 
 #include "io/brdf.h"
 #include "io/image.h"
@@ -294,4 +296,68 @@ TEST_F(EstimatorTest, RealHardMapsGiveFinitePixels) {
             }
         }
     }
+}
+
+TEST(ProductCulling, KeepsWhatFormingEveryProductKeeps) {
+    // buildProductsCulled skips products by bounds (and, on env lobes sorted by setSrbfLobes,
+    // stops early): the kept lobes and weights must be bit-identical to forming all M x N
+    // products and keeping the top n (ranked as the kernel ranks them, in float).
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    std::normal_distribution<float> g;
+    auto randomDir = [&] { return normalize(vec3(g(rng), g(rng), g(rng))); };
+    int compared = 0;
+    for (int trial = 0; trial < 300; ++trial) {
+        const std::uint32_t envCount = 1 + rng() % 120, bins = 3, perBin = 5;
+        std::vector<render::SrbfLobe> env;
+        for (std::uint32_t i = 0; i < envCount; ++i) {
+            const float l = u(rng) < 0.05f ? 0.0f : std::pow(10.0f, -2.0f + 6.0f * u(rng));
+            env.push_back({randomDir(), l, vec3(u(rng) < 0.05f ? 0.0f : std::exp(-15.0f + 30.0f * u(rng)))});
+        }
+        std::vector<std::vector<render::SrbfLobe>> brdf(bins);
+        for (auto& bin : brdf)
+            for (std::uint32_t k = 0; k < perBin; ++k)
+                bin.push_back({randomDir(), std::pow(10.0f, -1.0f + 4.5f * u(rng)),
+                               vec3(u(rng) < 0.1f ? 0.0f : std::exp(-8.0f + 12.0f * u(rng)))});
+        render::PreparedScene p;
+        p.materials.resize(1);
+        render::setSrbfLobes(p, env, {brdf});
+        ASSERT_TRUE(p.envLobesSorted);
+        const SceneView view = p.view();
+        for (int q = 0; q < 10; ++q) {
+            const vec3 ns = randomDir();
+            vec3 wo = randomDir();
+            wo.z = std::abs(wo.z);
+            const std::uint32_t keep = 1 + rng() % kMaxKeptProducts;
+            const ProductSet culled = buildProductsCulled(view, p.materials[0], ns, wo, envCount, keep, true);
+            // Every product, in the kernel's float arithmetic; ranked by log-integral, ties in
+            // the order formed.
+            const MaterialGpu& m = p.materials[0];
+            const std::uint32_t bin = brdfLobeBin(m.srbf.y, wo);
+            std::vector<std::pair<float, vec4>> all;
+            for (std::uint32_t k = 0; k < m.srbf.z; ++k) {
+                const SgLobeGpu b = p.lobes[envCount + m.srbf.x + bin * m.srbf.z + k];
+                if (b.rgbLogLum.w < -1.0e29f) continue;
+                const SgLog gb{normalize(frameToWorld(ns, rotateZ(vec3(b.axisSharpness), atan(wo.y, wo.x)))),
+                               b.axisSharpness.w, b.rgbLogLum.w};
+                for (std::uint32_t j = 0; j < envCount; ++j) {
+                    const SgLobeGpu e = p.lobes[j];
+                    if (e.rgbLogLum.w < -1.0e29f) continue;
+                    const SgLog pr = sgProduct(SgLog{vec3(e.axisSharpness), e.axisSharpness.w, e.rgbLogLum.w}, gb);
+                    all.push_back({sgLogIntegral(pr), vec4(pr.axis, pr.sharpness)});
+                }
+            }
+            std::stable_sort(all.begin(), all.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+            const std::uint32_t n = std::min<std::uint32_t>(keep, std::uint32_t(all.size()));
+            ASSERT_EQ(culled.count, n);
+            float w[kMaxKeptProducts], sum = 0.0f;
+            for (std::uint32_t i = 0; i < n; ++i) sum += w[i] = std::exp(all[i].first - all[0].first);
+            for (std::uint32_t i = 0; i < n; ++i) {
+                EXPECT_EQ(culled.lobe[i], all[i].second) << "trial " << trial << " rank " << i;
+                EXPECT_EQ(culled.weight[i], w[i] / sum) << "trial " << trial << " rank " << i;
+            }
+            ++compared;
+        }
+    }
+    std::printf("[measured] culled product sets equal to forming every product: %d sets\n", compared);
 }

@@ -543,6 +543,56 @@ TEST(Sg, ProductEqualsPointwiseProduct) {
     EXPECT_LE(st.worst, 1.0) << st.worstCase;
 }
 
+TEST(Sg, LogIntegralBoundsHold) {
+    // The bounds buildProductsCulled skips products with: above the exact log-integral (double,
+    // from the float inputs) without their rounding allowance (up to 8 u of the terms), and
+    // above the computed float value with it; logLowerBound below ln.
+    std::mt19937_64 rng(21);
+    std::uniform_real_distribution<double> la(-30.0, 30.0);
+    double worstSlack = 1e30, sumSlack = 0.0;
+    int n = 0;
+    auto check = [&](SgLog g1, SgLog g2) {
+        const double l1 = g1.sharpness, l2 = g2.sharpness;
+        const dvec3 v = l1 * toD(g1.axis) + l2 * toD(g2.axis);
+        const double lp = glm::length(v);
+        const double u = 0.5 * glm::dot(toD(g1.axis) - toD(g2.axis), toD(g1.axis) - toD(g2.axis));  // as oneMinusDot
+        const double lnA = double(g1.logAmp) + g2.logAmp - 2.0 * l1 * l2 * u / std::max(l1 + l2 + lp, 1e-300);
+        const double lnI = lnA + (lp < 1e-12 ? std::log(4.0 * M_PI) : std::log(2.0 * M_PI * -std::expm1(-2.0 * lp) / lp));
+        const float computed = srbf::sgLogIntegral(srbf::sgProduct(g1, g2));
+        const float bound = srbf::sgProductLogIntegralBound(g1, g2, computed);
+        const float allowance = srbf::sgRoundingAllowance(g1.logAmp, g2.logAmp, computed);
+        EXPECT_GE(double(bound) - allowance, lnI - 8 * kU * (std::fabs(lnA) + 2.0 * u * std::min(l1, l2) + 4.0) - 1e-6 * std::min(l1, l2))
+            << "l1 " << l1 << " l2 " << l2 << " u " << u;
+        EXPECT_GT(bound, computed) << "l1 " << l1 << " l2 " << l2 << " u " << u;
+        for (const SgLog& g : {g1, g2}) {
+            const float one = srbf::sgLogIntegral(g);
+            EXPECT_GT(srbf::sgLogIntegralBound(g.logAmp, g.sharpness) + srbf::sgRoundingAllowance(g.logAmp, 0.0f, one), one);
+        }
+        const double slack = double(bound) - allowance - lnI;
+        worstSlack = std::min(worstSlack, slack);
+        sumSlack += slack;
+        ++n;
+    };
+    auto lobe = [&](vec3 axis, float l) { return SgLog{axis, l, float(la(rng))}; };
+    for (int i = 0; i < 20000; ++i)
+        check(lobe(randomUnitF(rng), float(logUniform(rng, 1e-3, 1e4))), lobe(randomUnitF(rng), float(logUniform(rng, 1e-3, 1e4))));
+    const std::vector<float> ls{0.0f, 1e-3f, 0.1f, 1.0f, 10.0f, 100.0f, 1e3f, 1e4f};
+    for (vec3 a : testAxes())
+        for (float l : ls)
+            for (float l2 : ls) {
+                check(lobe(a, l), lobe(a, l2));   // aligned
+                check(lobe(a, l), lobe(-a, l2));  // opposed (equal: the uniform fallback)
+                check(lobe(a, l), lobe(randomUnitF(rng), l2));
+            }
+    for (int i = 0; i < 10000; ++i) {
+        const float x = float(logUniform(rng, 1e-30, 1e30));
+        EXPECT_LE(double(srbf::logLowerBound(x)), std::log(double(x)) + 1e-5) << x;
+        EXPECT_GE(double(srbf::logLowerBound(x)), std::log(double(x)) - 0.07) << x;
+    }
+    std::printf("[measured] sgProductLogIntegralBound: %d pairs, slack over the exact value min %.3g, mean %.3g\n", n,
+                worstSlack, sumSlack / n);
+}
+
 // ---------------------------------------------------------------------------------------
 // sg.glsl: the sampler triad (sgSample, sgPdf, sgInvert)
 

@@ -6,8 +6,8 @@
 // uEnvTexels (samplerBuffer, RGBA32F), and buffers holding `TriangleAttr attrs[]`,
 // `MaterialGpu materials[]`, `EnvMapGpu envmaps[]`, `float dist[]` (every sampling
 // distribution, with `#define DIST_FETCH(i) dist[i]`) and `vec3 brdfTableFetch(uint)`
-// reading the measured BRDF tables, and a buffer of `SgLobeGpu lobes[]` (env lobes first,
-// then every material's BRDF lobes).
+// reading the measured BRDF tables, and `SgLobeGpu lobeFetch(uint)` reading the SRBF lobes
+// (env lobes first, then every material's BRDF lobes).
 #ifndef SRBF_INTEGRATOR_GLSL
 #define SRBF_INTEGRATOR_GLSL
 #include "brdf_table.glsl"
@@ -26,6 +26,15 @@
 // (measured: mis 1.1 s -> 38 s for the same image). render_srbf.comp sets 1.
 #ifndef SRBF_PRODUCTS
 #define SRBF_PRODUCTS 1
+#endif
+// SRBF_ONLY_SRBF (render_srbf.comp: renderer.cpp runs it only for kMethodSrbf without an AOV)
+// makes the method and the AOV compile-time constants, so that the compiler drops the other
+// estimators' code: lavapipe runs both sides of a branch under a mask, so that code would
+// otherwise cost every srbf sample (measured, grace 64x64 64 spp, 16 per pass: mis run in the
+// srbf kernel 218-328 ms against 138-177 ms in its own; srbf 253-314 ms with this, 282-331
+// without).
+#ifndef SRBF_ONLY_SRBF
+#define SRBF_ONLY_SRBF 0
 #endif
 
 SRBF_BEGIN
@@ -53,7 +62,7 @@ struct SceneView {
 #define SCENE_BRDF scene.brdfTexels,
 #define SCENE_LOBE(i) scene.lobes[i]
 #else
-#define SCENE_LOBE(i) lobes[i]
+#define SCENE_LOBE(i) lobeFetch(i)
 #define SCENE_DIST
 #define SCENE_BRDF
 #define SCENE_PARAM
@@ -109,21 +118,28 @@ SRBF_FN float pdfEnv(SCENE_PARAM uint count, vec3 w) {
 }
 
 // Picks a map by u.x (proportional to its power), then a direction inside it by u.yz.
-// Returns false when no map can be sampled (all black). The pdf is pdfEnv's.
-SRBF_FN bool sampleEnv(SCENE_PARAM uint count, vec3 u, OUT(vec3) wi, OUT(float) pdf) {
+// Returns false when no map can be chosen (wi is then (0, 1, 0)). Its pdf is pdfEnv's.
+SRBF_FN bool sampleEnvDirection(SCENE_PARAM uint count, vec3 u, OUT(vec3) wi) {
     wi = vec3(0.0f, 1.0f, 0.0f);
-    pdf = 0.0f;
     for (uint m = 0u; m < count; ++m) {
         EnvMapGpu e = SCENE_ENVMAP(m);
         if (u.x >= e.scale.z && u.x < e.scale.w) {
             float pdfUv;
             vec2 uv = distSample(SCENE_DIST e.extent.w, e.extent.y, e.extent.z, vec2(u.y, u.z), pdfUv);
             wi = envFromMap(e, latlongToDirection(uv));
-            pdf = pdfEnv(SCENE_ARG count, wi);
-            return pdf > 0.0f;
+            return true;
         }
     }
     return false;
+}
+
+// sampleEnvDirection with its pdf (pdfEnv). Returns false when no map can be sampled (all
+// black) or the pdf is 0.
+SRBF_FN bool sampleEnv(SCENE_PARAM uint count, vec3 u, OUT(vec3) wi, OUT(float) pdf) {
+    pdf = 0.0f;
+    if (!sampleEnvDirection(SCENE_ARG count, u, wi)) return false;
+    pdf = pdfEnv(SCENE_ARG count, wi);
+    return pdf > 0.0f;
 }
 
 // Camera ray through image position (px, py) in pixels (row 0 at the top).
@@ -235,6 +251,7 @@ SRBF_FN vec3 materialSample(SCENE_PARAM MaterialGpu m, vec3 wo, vec3 u) {
 struct ProductSet {
     vec4 lobe[kMaxKeptProducts];  // axis, sharpness
     float weight[kMaxKeptProducts];
+    float expm1Neg2L[kMaxKeptProducts];  // expm1Stable(-2 sharpness): sgPdfExpm1, sgSampleExpm1
     uint count;
 };
 
@@ -247,13 +264,25 @@ SRBF_FN uint brdfLobeBin(uint bins, vec3 wo) {
 // Forms the M x N products (eq. 10, in log space) of the env lobes with the material's BRDF
 // lobes for wo (theta_o bin, rotated by phi_o into the shading frame around ns), and keeps
 // the `keep` largest integrals. Amplitudes are luminances: the products only shape the pdf.
-SRBF_FN ProductSet buildProducts(SCENE_PARAM MaterialGpu m, vec3 ns, vec3 wo, uint envLobes, uint keep) {
+//
+// Once `keep` products are held, a product is formed only where sgProductLogIntegralBound
+// (one dot product, no exp/log) says it could beat the weakest kept one, and with
+// `envLobesSorted` (the env lobes in decreasing sgLogIntegralBound, as setSrbfLobes orders
+// them) the env loop stops where even the direction-free bound a_b * (integral of the env
+// lobe) cannot. Both only skip products that would not have been kept (the bounds include an
+// allowance for rounding): the kept set, its order and its weights are those of forming all
+// M x N, bit for bit. Measured on garnet_red x grace / pedestrian_overpass (M = 97 / 100,
+// N = 5, n = 8, random shading points): 21 / 22 of 485 / 500 products formed, 300 / 335
+// bounds evaluated.
+SRBF_FN ProductSet buildProductsCulled(SCENE_PARAM MaterialGpu m, vec3 ns, vec3 wo, uint envLobes, uint keep,
+                                       bool envLobesSorted) {
     ProductSet ps;
     ps.count = 0u;
     float lnI[kMaxKeptProducts];
     for (uint i = 0u; i < kMaxKeptProducts; ++i) {
         ps.lobe[i] = vec4(0.0f, 0.0f, 1.0f, 0.0f);
         ps.weight[i] = 0.0f;
+        ps.expm1Neg2L[i] = 0.0f;
         lnI[i] = -3.0e38f;
     }
     uint bins = m.srbf.y;
@@ -262,6 +291,8 @@ SRBF_FN ProductSet buildProducts(SCENE_PARAM MaterialGpu m, vec3 ns, vec3 wo, ui
     if (bins == 0u || perBin == 0u || envLobes == 0u || keep == 0u) return ps;
     uint bin = brdfLobeBin(bins, wo);
     float phiO = atan(wo.y, wo.x);
+    bool full = false;          // ps.count == keep
+    float threshold = -3.0e38f;  // lnI[keep - 1] once full
     for (uint k = 0u; k < perBin; ++k) {
         SgLobeGpu b = SCENE_LOBE(envLobes + m.srbf.x + bin * perBin + k);
         if (b.rgbLogLum.w < -1.0e29f) continue;
@@ -269,9 +300,45 @@ SRBF_FN ProductSet buildProducts(SCENE_PARAM MaterialGpu m, vec3 ns, vec3 wo, ui
         gb.axis = normalize(frameToWorld(ns, rotateZ(vec3(b.axisSharpness), phiO)));
         gb.sharpness = b.axisSharpness.w;
         gb.logAmp = b.rgbLogLum.w;
-        for (uint j = 0u; j < envLobes; ++j) {
+        uint j = 0u;
+        while (true) {
+            // Advance, on the bounds alone, to the next env lobe whose product could be kept, in a
+            // loop of its own: lavapipe runs both sides of every branch under a mask, so a
+            // product skipped inside this loop costs its bound, where a `continue` past
+            // sgProduct would still cost sgProduct.
+            bool found = false;
+            while (j < envLobes) {
+                SgLobeGpu e = SCENE_LOBE(j);
+                if (e.rgbLogLum.w < -1.0e29f) {
+                    if (envLobesSorted) j = envLobes;  // only black lobes follow
+                    else j += 1u;
+                    continue;
+                }
+                SgLog ge;
+                ge.axis = vec3(e.axisSharpness);
+                ge.sharpness = e.axisSharpness.w;
+                ge.logAmp = e.rgbLogLum.w;
+                if (!full) {
+                    found = true;
+                    break;
+                }
+                // The product's integral is at most a_b times the env lobe's; sorted, so are
+                // those of every later env lobe.
+                if (envLobesSorted && gb.logAmp + sgLogIntegralBound(ge.logAmp, ge.sharpness) +
+                                              sgRoundingAllowance(gb.logAmp, ge.logAmp, threshold) <=
+                                          threshold) {
+                    j = envLobes;
+                    continue;
+                }
+                if (sgProductLogIntegralBound(ge, gb, threshold) > threshold) {
+                    found = true;
+                    break;
+                }
+                j += 1u;
+            }
+            if (!found) break;
             SgLobeGpu e = SCENE_LOBE(j);
-            if (e.rgbLogLum.w < -1.0e29f) continue;
+            j += 1u;
             SgLog ge;
             ge.axis = vec3(e.axisSharpness);
             ge.sharpness = e.axisSharpness.w;
@@ -279,10 +346,10 @@ SRBF_FN ProductSet buildProducts(SCENE_PARAM MaterialGpu m, vec3 ns, vec3 wo, ui
             SgLog p = sgProduct(ge, gb);
             float li = sgLogIntegral(p);
             uint pos;
-            if (ps.count < keep) {
+            if (!full) {
                 pos = ps.count;
                 ps.count += 1u;
-            } else if (li > lnI[keep - 1u]) {
+            } else if (li > threshold) {
                 pos = keep - 1u;
             } else {
                 continue;
@@ -294,6 +361,8 @@ SRBF_FN ProductSet buildProducts(SCENE_PARAM MaterialGpu m, vec3 ns, vec3 wo, ui
             }
             lnI[pos] = li;
             ps.lobe[pos] = vec4(p.axis, p.sharpness);
+            full = ps.count == keep;
+            if (full) threshold = lnI[keep - 1u];
         }
     }
     float sum = 0.0f;
@@ -301,8 +370,16 @@ SRBF_FN ProductSet buildProducts(SCENE_PARAM MaterialGpu m, vec3 ns, vec3 wo, ui
         ps.weight[i] = exp(lnI[i] - lnI[0]);  // relative to the largest: no overflow
         sum += ps.weight[i];
     }
-    for (uint i = 0u; i < ps.count; ++i) ps.weight[i] /= sum;
+    for (uint i = 0u; i < ps.count; ++i) {
+        ps.weight[i] /= sum;
+        ps.expm1Neg2L[i] = expm1Stable(-2.0f * ps.lobe[i].w);
+    }
     return ps;
+}
+
+// buildProductsCulled for env lobes in any order.
+SRBF_FN ProductSet buildProducts(SCENE_PARAM MaterialGpu m, vec3 ns, vec3 wo, uint envLobes, uint keep) {
+    return buildProductsCulled(SCENE_ARG m, ns, wo, envLobes, keep, false);
 }
 
 // The sharpest of the material's BRDF lobes in the theta_o bin of wo (0 without lobes):
@@ -322,7 +399,7 @@ SRBF_FN float brdfBinMaxSharpness(SCENE_PARAM MaterialGpu m, vec3 wo, uint envLo
 // Solid-angle pdf of sampleProducts: the mixture of the kept (normalised) lobes.
 SRBF_FN float pdfProducts(ProductSet ps, vec3 w) {
     float pdf = 0.0f;
-    for (uint i = 0u; i < ps.count; ++i) pdf += ps.weight[i] * sgPdf(vec3(ps.lobe[i]), ps.lobe[i].w, w);
+    for (uint i = 0u; i < ps.count; ++i) pdf += ps.weight[i] * sgPdfExpm1(vec3(ps.lobe[i]), ps.lobe[i].w, ps.expm1Neg2L[i], w);
     return pdf;
 }
 
@@ -338,7 +415,7 @@ SRBF_FN vec3 sampleProducts(ProductSet ps, vec3 u) {
             break;
         }
     }
-    return sgSample(vec3(ps.lobe[chosen]), ps.lobe[chosen].w, vec2(u.y, u.z));
+    return sgSampleExpm1(vec3(ps.lobe[chosen]), ps.lobe[chosen].w, ps.expm1Neg2L[chosen], vec2(u.y, u.z));
 }
 
 // MIS weight of a sample drawn with density pdfA when the other technique has density pdfB
@@ -367,7 +444,11 @@ SRBF_FN float misWeight(uint heuristic, float pdfA, float pdfB) {
 #endif
 SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleIndex PRODUCTS_PARAM) {
     uint pixelIndex = pixel.y * pc.image.x + pixel.x;
+#if SRBF_ONLY_SRBF
+    uint aov = kAovNone;
+#else
     uint aov = pc.options.y;
+#endif
     uint seed = pc.options.z;
     uint envCount = pc.options.w;
     vec4 jitter = rand4(pixelIndex, sampleIndex, 0u, seed);
@@ -386,7 +467,11 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
     if (hit.prim == kNoHit) return vec4(envRadiance(SCENE_ARG envCount, ray.dir), 0.0f);
     SurfacePoint s = surfacePoint(SCENE_ARG ray, hit);
     MaterialGpu m = SCENE_MATERIAL(s.material);
+#if SRBF_ONLY_SRBF
+    uint method = kMethodSrbf;
+#else
     uint method = pc.options.x;
+#endif
     uint heuristic = pc.options2.x;
     vec4 u2 = rand4(pixelIndex, sampleIndex, 1u, seed);
     vec3 wo = frameToLocal(s.ns, -ray.dir);
@@ -422,23 +507,27 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
             // Only BRDF lobes sharper than the env's own structure make products worth sampling
             // (kSrbfMinBrdfSharpness); otherwise the set stays empty and A is env sampling.
             bool sharp = brdfBinMaxSharpness(SCENE_ARG m, wo, pc.options2.y) >= kSrbfMinBrdfSharpness;
-            products = buildProducts(SCENE_ARG m, s.ns, wo, pc.options2.y, sharp ? pc.options2.z : 0u);
+            products = buildProductsCulled(SCENE_ARG m, s.ns, wo, pc.options2.y, sharp ? pc.options2.z : 0u,
+                                           pc.options2.w != 0u);
             productsMaterial = s.material;
         }
-        ProductSet ps = products;
         vec4 u3 = rand4(pixelIndex, sampleIndex, 2u, seed);
         // Technique A draws from the product lobes, or (share kSrbfEnvShare, or always when no
         // product survives) from the env maps' texel distribution; its pdf is the mixture's.
-        float envShare = ps.count > 0u ? kSrbfEnvShare : 1.0f;
+        float envShare = products.count > 0u ? kSrbfEnvShare : 1.0f;
         vec3 wi;
         bool sampled = true;
-        if (u3.w < envShare) {
-            float pdfE;
-            sampled = sampleEnv(SCENE_ARG envCount, vec3(jitter.z, jitter.w, u2.x), wi, pdfE);
+        bool fromEnv = u3.w < envShare;
+        if (fromEnv) {
+            sampled = sampleEnvDirection(SCENE_ARG envCount, vec3(jitter.z, jitter.w, u2.x), wi);
         } else {
-            wi = sampleProducts(ps, vec3(jitter.z, jitter.w, u2.x));
+            wi = sampleProducts(products, vec3(jitter.z, jitter.w, u2.x));
         }
-        float pdfA = sampled ? envShare * pdfEnv(SCENE_ARG envCount, wi) + (1.0f - envShare) * pdfProducts(ps, wi) : 0.0f;
+        // One pdfEnv for both (sampleEnv would evaluate it once more); an env sample where it
+        // is 0 is dropped, as sampleEnv drops it.
+        float pdfEnvA = pdfEnv(SCENE_ARG envCount, wi);
+        if (fromEnv && !(pdfEnvA > 0.0f)) sampled = false;
+        float pdfA = sampled ? envShare * pdfEnvA + (1.0f - envShare) * pdfProducts(products, wi) : 0.0f;
         if (pdfA > 0.0f) {
             vec3 wiL = frameToLocal(s.ns, wi);
             vec3 f = materialEval(SCENE_ARG m, wiL, wo);
@@ -452,8 +541,8 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
         vec3 wb = frameToWorld(s.ns, wbL);
         float pdfB = materialPdf(SCENE_ARG m, wbL, wo);
         if (pdfB > 0.0f && dot(wb, s.ng) > 0.0f && !occluded(SCENE_ARG s, wb)) {
-            float envShareB = ps.count > 0u ? kSrbfEnvShare : 1.0f;
-            float pdfAB = envShareB * pdfEnv(SCENE_ARG envCount, wb) + (1.0f - envShareB) * pdfProducts(ps, wb);
+            float envShareB = products.count > 0u ? kSrbfEnvShare : 1.0f;
+            float pdfAB = envShareB * pdfEnv(SCENE_ARG envCount, wb) + (1.0f - envShareB) * pdfProducts(products, wb);
             float weight = misWeight(heuristic, pdfB, pdfAB);
             result += weight * materialEval(SCENE_ARG m, wbL, wo) * wbL.z * envRadiance(SCENE_ARG envCount, wb) / pdfB;
         }

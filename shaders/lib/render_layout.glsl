@@ -62,7 +62,8 @@ struct RenderPush {
     vec4 forward;
     uvec4 image;     // width, height, first sample index of this pass, samples in this pass
     uvec4 options;   // method, aov, seed, number of environment maps
-    uvec4 options2;  // MIS heuristic, number of env lobes, product lobes kept (n), unused
+    uvec4 options2;  // MIS heuristic, number of env lobes, product lobes kept (n), 1 if the env lobes
+                     // are in decreasing sgLogIntegralBound (buildProductsCulled)
 };
 
 struct MaterialGpu {

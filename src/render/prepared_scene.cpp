@@ -129,7 +129,8 @@ RenderPush makeRenderPush(const PreparedScene& scene, const RenderOptions& optio
     pc.forward = glm::vec4(forward, 0.0f);
     pc.image = glm::uvec4(std::uint32_t(camera.width), std::uint32_t(camera.height), firstSample, samples);
     pc.options = glm::uvec4(options.method, options.aov, options.seed, std::uint32_t(scene.envmaps.size()));
-    pc.options2 = glm::uvec4(options.heuristic, scene.envLobeCount, std::min(options.keepProducts, kMaxKeptProducts), 0u);
+    pc.options2 = glm::uvec4(options.heuristic, scene.envLobeCount, std::min(options.keepProducts, kMaxKeptProducts),
+                             scene.envLobesSorted ? 1u : 0u);
     return pc;
 }
 
@@ -154,7 +155,13 @@ void setSrbfLobes(PreparedScene& p, const std::vector<SrbfLobe>& envWorld,
         throw std::invalid_argument("setSrbfLobes: lobes for more materials than the scene has");
     p.lobes.clear();
     for (const SrbfLobe& l : envWorld) p.lobes.push_back(toGpu(l, "env"));
+    // Strongest first (the bound buildProductsCulled stops on): the order of the env lobes does
+    // not change the kept products, only how soon the weak ones can be skipped.
+    std::stable_sort(p.lobes.begin(), p.lobes.end(), [](const SgLobeGpu& a, const SgLobeGpu& b) {
+        return sgLogIntegralBound(a.rgbLogLum.w, a.axisSharpness.w) > sgLogIntegralBound(b.rgbLogLum.w, b.axisSharpness.w);
+    });
     p.envLobeCount = std::uint32_t(envWorld.size());
+    p.envLobesSorted = true;
     for (std::size_t m = 0; m < p.materials.size(); ++m) {
         p.materials[m].srbf = glm::uvec4(0u);
         if (m >= materialBins.size() || materialBins[m].empty()) continue;

@@ -21,6 +21,7 @@ struct PreparedScene {
     std::vector<float> brdfTexels;  // every measured BRDF table, RGB interleaved
     std::vector<SgLobeGpu> lobes;   // SRBF lobes: the env lobes (world space) first, then materials'
     std::uint32_t envLobeCount = 0;
+    bool envLobesSorted = false;    // in decreasing sgLogIntegralBound (setSrbfLobes sorts them)
     scene::Camera camera;
 
     SceneView view() const {
@@ -48,7 +49,8 @@ struct SrbfLobe {
 };
 
 // Installs the lobes kMethodSrbf samples with: the env lobes in world space (every map's lobes,
-// rotated and scaled by the scene), and for each material (in scene order) its rho * cos lobes
+// rotated and scaled by the scene; stored strongest first, by sgLogIntegralBound, so that
+// buildProductsCulled can stop early), and for each material (in scene order) its rho * cos lobes
 // per theta_o bin (bins uniform over [0, pi/2), local frame with phi_o = 0, the same count in
 // every bin). Throws std::invalid_argument on mismatched counts or non-finite/negative values.
 void setSrbfLobes(PreparedScene& scene, const std::vector<SrbfLobe>& envWorld,

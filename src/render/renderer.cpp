@@ -27,7 +27,7 @@ gpu::Buffer storage(gpu::Context& ctx, const std::vector<T>& items) {
 // Bindings 0..9 of render.comp and render_srbf.comp (render_body.glsl), in order.
 std::vector<VkDescriptorType> renderBindings() {
     const VkDescriptorType texel = VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER, storage = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
-    return {texel, texel, storage, storage, texel, storage, storage, storage, storage, storage};
+    return {texel, texel, storage, storage, texel, storage, storage, storage, storage, texel};
 }
 
 }  // namespace
@@ -66,7 +66,7 @@ Renderer::Renderer(gpu::Context& context, const PreparedScene& scene)
       envmaps_(storage(context, scene.envmaps)),
       dist_(storage(context, scene.dist)),
       brdfTexels_(storage(context, scene.brdfTexels)),
-      lobes_(storage(context, scene.lobes)),
+      lobes_(texels(context, scene.lobes, VK_FORMAT_R32G32B32A32_SFLOAT)),  // 2 texels per lobe
       kernel_(context, "render", {kSpv_render, sizeof(kSpv_render) / sizeof(std::uint32_t)},
               renderBindings(),
               sizeof(RenderPush)),
@@ -78,7 +78,8 @@ Renderer::Renderer(gpu::Context& context, const PreparedScene& scene)
         throw std::runtime_error("the scene's measured BRDF tables or sampling distributions exceed this device's "
                                  "storage buffer range (" + std::to_string(storageLimit) + " bytes)");
     const std::uint64_t limit = context.info().maxTexelBufferElements;
-    if (scene.bvh.tris.size() > limit || scene.bvh.nodes.size() > limit || scene.envTexels.size() > limit)
+    if (scene.bvh.tris.size() > limit || scene.bvh.nodes.size() > limit || scene.envTexels.size() > limit ||
+        2 * scene.lobes.size() > limit)
         throw std::runtime_error("scene too large for this device's texel buffers (" + std::to_string(limit) +
                                  " elements)");
 }
