@@ -1,5 +1,5 @@
 #pragma once
-// Running the srbf command (SRBF_EXE) as a subprocess from a test: a scratch folder per test,
+// For tests: a scratch folder per test, and running the srbf command (SRBF_EXE) as a subprocess:
 // shell quoting, and the exit status with stdout and stderr captured.
 #include <gtest/gtest.h>
 

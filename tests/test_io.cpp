@@ -26,6 +26,7 @@
 
 #include <stb/stb_image.h>
 
+#include "cli_util.h"
 #include "io/atomic_file.h"
 #include "io/image.h"
 
@@ -35,17 +36,9 @@ using srbf::io::ImageError;
 using srbf::io::readImage;
 using srbf::io::TexelPolicy;
 using srbf::io::TexelReport;
+using srbf::test::scratch;
 
 namespace {
-
-// A fresh scratch folder per test.
-fs::path scratch() {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    fs::path dir = fs::path(SRBF_TMP) / (std::string(info->test_suite_name()) + "." + info->name());
-    fs::remove_all(dir);
-    fs::create_directories(dir);
-    return dir;
-}
 
 fs::path scene(const std::string& rel) { return fs::path(SRBF_SCENES) / rel; }
 

@@ -106,10 +106,27 @@ int main(int argc, char** argv) {
         std::printf("%-26s %6s %7s %6s %12s %12s   %12s %12s   %8s %8s   %s\n", "material", "delta", "cap", "points",
                     "Lafortune", "SRBF N=5", "paper Laf.", "paper SRBF", "SRBF s", "Laf. s",
                     "(bins theta_o <= 60 deg: Lafortune, SRBF; the interpolated table, all bins)");
+        // Per material, read once: the measurements, and how far io::loadCornell's interpolated
+        // table (what the renderer uses) is from them, in the same metric.
+        struct Measured {
+            srbf::fit::BrdfFitData data;
+            double tableError;
+        };
+        std::vector<Measured> measured;
+        for (const auto& m : mats) {
+            const std::string path = scenes + "/" + m.file + ".brdf";
+            auto data = srbf::fit::makeMeasuredBrdfFitData(srbf::io::readCornellSamples(path), path);
+            const srbf::io::BrdfTable table = srbf::io::loadCornell(path);
+            const double tableError = srbf::fit::brdfRelativeError(data, [&](int b, std::size_t i) {
+                const glm::vec3 wi = data.grid.dir[i];
+                return glm::dvec3(table.eval(wi, data.wo[std::size_t(b)])) * double(wi.z);
+            });
+            measured.push_back({std::move(data), tableError});
+        }
         for (const double shrink : {1.0, 0.5})
-            for (const auto& m : mats) {
-                const std::string path = scenes + "/" + m.file + ".brdf";
-                auto data = srbf::fit::makeMeasuredBrdfFitData(srbf::io::readCornellSamples(path), path);
+            for (std::size_t k = 0; k < std::size(mats); ++k) {
+                const Material& m = mats[k];
+                auto data = measured[k].data;
                 data.grid.delta *= shrink;
                 std::size_t points = 0;
                 for (double w : data.pointWeight) points += w > 0;
@@ -129,17 +146,10 @@ int main(int argc, char** argv) {
                                   100 * srbf::fit::lafortuneRelativeError(data60, lr.model));
                     lafSeconds = lr.seconds;
                 }
-                // How far io::loadCornell's interpolated table (what the renderer uses) is from
-                // the measurements it interpolates, in the same metric.
-                const srbf::io::BrdfTable table = srbf::io::loadCornell(path);
-                const double tableError = srbf::fit::brdfRelativeError(data, [&](int b, std::size_t i) {
-                    const glm::vec3 wi = data.grid.dir[i];
-                    return glm::dvec3(table.eval(wi, data.wo[std::size_t(b)])) * double(wi.z);
-                });
                 std::printf("%-26s %5.1f° %7.0f %6zu %12s %11.1f%%   %11.1f%% %11.1f%%   %7.2fs %7.1fs   (%s, %.1f%%; %.1f%%)\n",
                             m.name, data.grid.delta * 180 / 3.14159265358979323846, r.lambdaMax, points, laf,
                             100 * r.relativeError, m.paperLafortune, m.paperSrbf, r.seconds, lafSeconds, laf60,
-                            100 * srbf::fit::brdfLobesRelativeError(data60, r.bins), 100 * tableError);
+                            100 * srbf::fit::brdfLobesRelativeError(data60, r.bins), 100 * measured[k].tableError);
                 std::fflush(stdout);
             }
         std::printf("\nThe same on the interpolated table (io::loadCornell, then the %d-bin layout):\n", layout.bins);
