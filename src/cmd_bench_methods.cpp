@@ -1,9 +1,18 @@
-// `srbf bench methods SCENE`: speed against error of every estimator in one run. Renders a
-// converged reference (mis, many spp; or reads --reference), then each method at equal spp,
-// and prints GPU time, relMSE against the reference and their product (lower is better: the
-// work each method needs for a given error).
+// `srbf bench methods SCENE`: speed against error of every estimator, in one run. Renders a
+// reference as two independent halves (so that its own noise is estimated, stated and
+// subtracted), then every method at each spp level and at equal GPU time, over several
+// seeds, interleaved (seed, then level, then method), and prints per method: GPU ms, relMSE
+// (mean and spread over seeds, the reference's noise subtracted), and its efficiency
+// 1 / (relMSE x GPU ms) relative to the best baseline (mis: power or balance heuristic, with or
+// without compensation).
+// --csv writes every run.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <map>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -13,94 +22,439 @@
 #include "commands.h"
 #include "gpu/context.h"
 #include "io/image.h"
-#include "io/image_compare.h"
 #include "render/prepared_scene.h"
 #include "render/renderer.h"
-#include "render/srbf_lobes.h"
-#include "scene/scene.h"
+#include "render_args.h"
 
 namespace srbf::cli {
 
+namespace {
+
+// A method as the benchmark names it: a --method name or one of the variants below, then
+// optionally "+comp" or "+nocomp" (MIS compensation on or off; srbf has it on by default) and
+// ":K" (the candidates of ris, srbf and oracle).
+struct Variant {
+    std::string name;
+    render::RenderOptions options;
+    bool baseline = false;
+};
+
+Variant makeVariant(const std::string& spec, const render::RenderOptions& base) {
+    Variant v{spec, base};
+    std::string name = spec;
+    int candidates = 0;
+    if (const auto colon = spec.find(':'); colon != std::string::npos) {
+        name = spec.substr(0, colon);
+        candidates = std::stoi(spec.substr(colon + 1));
+    }
+    std::optional<bool> compensated;
+    for (const auto& [suffix, on] : {std::pair<std::string, bool>{"+comp", true}, {"+nocomp", false}})
+        if (name.size() > suffix.size() && name.ends_with(suffix)) {
+            compensated = on;
+            name.resize(name.size() - suffix.size());
+        }
+    if (name == "mis-balance") {
+        v.options.method = kMethodMis;
+        v.options.heuristic = kHeuristicBalance;
+    } else if (name == "srbf-products") {  // the paper's product lobes with this project's env share
+        v.options.method = kMethodSrbf;
+        v.options.srbfTechnique = kSrbfProducts;
+    } else if (name == "srbf-paper") {  // as the paper: no env share, products everywhere, n as large as built
+        v.options.method = kMethodSrbf;
+        v.options.srbfTechnique = kSrbfProducts;
+        v.options.srbfEnvShare = 0.0f;
+        v.options.srbfMinBrdfSharpness = 0.0f;
+        v.options.keepProducts = kMaxKeptProducts;
+    } else if (name == "srbf") {
+        v.options.method = kMethodSrbf;
+        v.options.srbfTechnique = kSrbfRis;
+    } else {
+        v.options.method = render::methodFromName(name);
+        v.options.heuristic = kHeuristicPower;
+    }
+    if (candidates > 0) {
+        if (candidates % 2 != 0 || candidates > int(kMaxRisCandidates))
+            throw std::invalid_argument("--methods " + spec + ": candidates must be even, at most " +
+                                        std::to_string(kMaxRisCandidates));
+        (v.options.method == kMethodOracle ? v.options.oracleCandidates : v.options.risCandidates) = std::uint32_t(candidates);
+    }
+    if (compensated) v.options.misCompensation = v.options.srbfCompensation = *compensated;
+    v.baseline = name == "mis" || name == "mis-balance";
+    return v;
+}
+
+// Per-pixel error against a reference made of two independent halves a and b: relMSE is
+// mean over channels of (x - r)^2 / (r^2 + eps) with r = (a + b) / 2, and the reference's own
+// contribution to it is estimated by (a - b)^2 / 4 in the same units.
+struct Reference {
+    io::Image mean, halfA, halfB;
+    double noiseRelMse = 0.0;
+};
+
+struct Errors {
+    double relMse = 0.0, rmse = 0.0, maxAbs = 0.0, worstShare = 0.0;  // worstShare: of relMSE in the worst 0.1% pixels
+    double shadowRelMse = 0.0;  // relMSE over the deep-shadow pixels
+    std::size_t nonFinite = 0;
+};
+
+// `shadow` marks the deep-shadow pixels (see the callback).
+Errors measure(const io::Image& x, const io::Image& ref, const std::vector<bool>& shadow) {
+    Errors e;
+    std::vector<double> perPixel;
+    perPixel.reserve(std::size_t(x.width) * x.height);
+    double sumSq = 0.0;
+    for (std::size_t i = 0; i < std::size_t(x.width) * x.height; ++i) {
+        double rel = 0.0;
+        bool finite = true;
+        for (int c = 0; c < 3; ++c) {
+            const double a = x.rgb[3 * i + c], r = ref.rgb[3 * i + c];
+            if (!std::isfinite(a)) {
+                finite = false;
+                continue;
+            }
+            rel += (a - r) * (a - r) / (r * r + 1e-2);
+            sumSq += (a - r) * (a - r);
+            e.maxAbs = std::max(e.maxAbs, std::abs(a - r));
+        }
+        e.nonFinite += !finite;
+        perPixel.push_back(rel / 3.0);
+    }
+    const double n = double(perPixel.size());
+    double total = 0.0, shadowSum = 0.0;
+    std::size_t shadowCount = 0;
+    for (std::size_t i = 0; i < perPixel.size(); ++i) {
+        total += perPixel[i];
+        if (shadow[i]) {
+            shadowSum += perPixel[i];
+            ++shadowCount;
+        }
+    }
+    e.shadowRelMse = shadowCount > 0 ? shadowSum / double(shadowCount) : 0.0;
+    e.relMse = total / n;
+    e.rmse = std::sqrt(sumSq / (3.0 * n));
+    const std::size_t worst = std::max<std::size_t>(1, perPixel.size() / 1000);
+    std::nth_element(perPixel.begin(), perPixel.begin() + worst, perPixel.end(), std::greater<>());
+    double top = 0.0;
+    for (std::size_t i = 0; i < worst; ++i) top += perPixel[i];
+    e.worstShare = total > 0.0 ? top / total : 0.0;
+    return e;
+}
+
+struct Run {
+    std::string method, mode;  // mode: "spp" or "time"
+    std::uint32_t seed = 0, spp = 0;
+    double gpuMs = 0.0, wallMs = 0.0;
+    Errors err;
+};
+
+// Renders passes of options.sppPerPass until `spp` samples, or (spp == 0) until the passes'
+// GPU time reaches budgetMs; returns the image and fills run's spp and times.
+io::Image renderRun(render::Renderer& renderer, const render::RenderOptions& options, std::uint32_t spp, double budgetMs,
+                    const scene::Camera& cam, Run& run) {
+    gpu::Buffer accum = renderer.createAccumulation();
+    const auto start = std::chrono::steady_clock::now();
+    std::uint32_t done = 0;
+    double gpuMs = 0.0;
+    while (spp > 0 ? done < spp : gpuMs < budgetMs) {
+        const std::uint32_t n = spp > 0 ? std::min(options.sppPerPass, spp - done) : options.sppPerPass;
+        gpuMs += renderer.renderPass(accum, options, done, n);
+        done += n;
+    }
+    const std::size_t pixels = std::size_t(cam.width) * cam.height;
+    const std::vector<glm::vec4> sums = accum.download<glm::vec4>(pixels);
+    run.wallMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    run.gpuMs = gpuMs;
+    run.spp = done;
+    io::Image image(cam.width, cam.height);
+    for (std::size_t i = 0; i < pixels; ++i)
+        for (int c = 0; c < 3; ++c) image.rgb[3 * i + c] = sums[i][c] / float(done);
+    return image;
+}
+
+// The work one sample of a method does at a shading point, by construction of its code (at
+// most: samples below the horizon or of zero value skip their shadow ray).
+std::string workPerSample(const render::RenderOptions& o, int brdfLobes) {
+    char text[256];
+    const std::uint32_t k = o.method == kMethodOracle ? o.oracleCandidates : o.risCandidates;
+    const bool srbfRis = o.method == kMethodSrbf && o.srbfTechnique == kSrbfRis;
+    if (o.method == kMethodRis || o.method == kMethodOracle || srbfRis) {
+        const bool lobes = srbfRis && o.srbfProposal == kRisProposalSrbf;
+        std::snprintf(text, sizeof text,
+                      "1 shadow ray; %u candidates (%u env, %u BRDF %s samples), each: env radiance + pdf, BRDF pdf%s%s; "
+                      "1 BRDF evaluation%s",
+                      k, k / 2, k / 2, lobes ? "lobe" : "table", lobes ? " (" : "",
+                      lobes ? (std::to_string(brdfLobes) + " lobe evaluations)").c_str() : "",
+                      (srbfRis ? o.srbfTarget : o.method == kMethodOracle ? kRisTargetTrue : o.risTarget) == kRisTargetTrue
+                          ? " per candidate (the target) and none after"
+                          : " for the kept one");
+    } else if (o.method == kMethodMis) {
+        std::snprintf(text, sizeof text, "2 shadow rays, 2 BRDF evaluations, 2 env radiance lookups, 2 env and 2 BRDF pdfs");
+    } else if (o.method == kMethodSrbf) {
+        std::snprintf(text, sizeof text,
+                      "2 shadow rays, 2 BRDF evaluations, 2 env radiance lookups, 2 env and 2 BRDF pdfs, 2 x %u product "
+                      "lobe evaluations; per pass and pixel: the product set (up to M x %d products, bounds-culled)",
+                      o.keepProducts, brdfLobes);
+    } else {
+        std::snprintf(text, sizeof text, "1 shadow ray, 1 BRDF evaluation, 1 env radiance lookup, 1 pdf");
+    }
+    return text;
+}
+
+std::vector<std::string> splitList(const std::string& s) {
+    std::vector<std::string> out;
+    std::stringstream list(s);
+    for (std::string item; std::getline(list, item, ',');)
+        if (!item.empty()) out.push_back(item);
+    return out;
+}
+
+double median(std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return v.empty() ? 0.0 : v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
+}
+
+struct Summary {
+    double relMse = 0.0, spread = 0.0, gpuMs = 0.0, spp = 0.0, worstShare = 0.0, shadowRelMse = 0.0;
+    std::size_t nonFinite = 0;
+};
+
+Summary summarize(const std::vector<const Run*>& runs, double noise) {
+    Summary s;
+    std::vector<double> ms;
+    for (const Run* r : runs) {
+        s.relMse += r->err.relMse - noise;
+        s.spp += r->spp;
+        s.worstShare += r->err.worstShare;
+        s.shadowRelMse += r->err.shadowRelMse;
+        s.nonFinite += r->err.nonFinite;
+        ms.push_back(r->gpuMs);
+    }
+    const double n = double(runs.size());
+    s.relMse /= n;
+    s.spp /= n;
+    s.worstShare /= n;
+    s.shadowRelMse /= n;
+    for (const Run* r : runs) s.spread += (r->err.relMse - noise - s.relMse) * (r->err.relMse - noise - s.relMse);
+    s.spread = runs.size() > 1 ? std::sqrt(s.spread / (n - 1.0)) : 0.0;
+    s.gpuMs = median(ms);
+    return s;
+}
+
+}  // namespace
 
 void addBenchMethods(CLI::App& app) {
     CLI::App& bench = benchGroup(app);
     struct Args {
-        std::string scene, reference, saveReference, methods = "cosine,env,brdf,mis,srbf", device, cache;
-        int size = 128;
-        std::uint32_t spp = 16, referenceSpp = 1024, keep = 8, sppPerPass = 4;
-        render::SrbfFitSettings fit;
+        RenderArgs common;
+        std::string methods = "oracle,srbf,srbf-products,srbf-paper,ris,mis,mis-balance,mis+comp,env,brdf", spp = "16,64";
+        std::string reference, saveReference, csv;
+        double scale = 0.5, timeMs = 0.0;
+        std::uint32_t seeds = 3, referenceSpp = 2048, sppPerPass = 4;
     };
     auto args = std::make_shared<Args>();
-    CLI::App* cmd = bench.add_subcommand("methods", "Speed against error of every estimator, in one run");
-    cmd->add_option("scene", args->scene, "Scene file")->required();
-    cmd->add_option("--size", args->size, "Image width and height")->capture_default_str()->check(CLI::Range(8, 4096));
-    cmd->add_option("--spp", args->spp, "Samples per pixel of each method")->capture_default_str()->check(CLI::Range(1u, 65536u));
-    cmd->add_option("--reference-spp", args->referenceSpp, "Samples per pixel of the mis reference")
+    CLI::App* cmd = bench.add_subcommand("methods", "Speed against error of every estimator: spp levels, equal time, seeds");
+    addRenderArgs(cmd, args->common, false);
+    cmd->add_option("--methods", args->methods,
+                    "Comma-separated: any --method, mis-balance, srbf-products (the paper's product lobes with an env "
+                    "share), srbf-paper (no env share, products everywhere, n = 16); NAME+comp / NAME+nocomp turn MIS "
+                    "compensation on / off, NAME:K sets ris/srbf/oracle candidates; the mis variants are the baselines")
+        ->capture_default_str();
+    cmd->add_option("--scale", args->scale, "Scale of the scene's image size (aspect kept)")
         ->capture_default_str()
-        ->check(CLI::Range(1u, 1u << 20));
-    cmd->add_option("--reference", args->reference, "Read the reference EXR instead of rendering it");
-    cmd->add_option("--save-reference", args->saveReference, "Write the rendered reference to this EXR");
-    cmd->add_option("--methods", args->methods, "Comma-separated methods")->capture_default_str();
-    cmd->add_option("--spp-per-pass", args->sppPerPass,
-                    "Samples per GPU dispatch, every method (srbf builds its product set once per pixel per pass)")
+        ->check(CLI::Range(0.01, 4.0));
+    cmd->add_option("--spp", args->spp, "Comma-separated spp levels (equal-spp runs)")->capture_default_str();
+    cmd->add_option("--time-ms", args->timeMs,
+                    "Equal-time runs: GPU ms per render (0: the median time of the first baseline at the largest spp "
+                    "level; negative: no equal-time runs)")
+        ->capture_default_str();
+    cmd->add_option("--seeds", args->seeds, "Seeds per method and level")->capture_default_str()->check(CLI::Range(1u, 1000u));
+    cmd->add_option("--reference-spp", args->referenceSpp, "Samples per pixel of the mis reference (two halves)")
+        ->capture_default_str()
+        ->check(CLI::Range(2u, 1u << 22));
+    cmd->add_option("--reference", args->reference, "Read the reference's halves A.exr,B.exr instead of rendering them");
+    cmd->add_option("--save-reference", args->saveReference, "Write the rendered halves to PREFIX_a.exr, PREFIX_b.exr");
+    cmd->add_option("--spp-per-pass", args->sppPerPass, "Samples per GPU dispatch, every method")
         ->capture_default_str()
         ->check(CLI::Range(1u, 4096u));
-    cmd->add_option("--keep", args->keep, "srbf: product lobes kept (n)")->capture_default_str()->check(CLI::Range(1u, kMaxKeptProducts));
-    cmd->add_option("--env-lobes", args->fit.envLobes, "srbf: env lobes per map (M)")->capture_default_str();
-    cmd->add_option("--brdf-lobes", args->fit.brdfLobes, "srbf: BRDF lobes per theta_o bin (N)")->capture_default_str();
-    cmd->add_option("--cache", args->cache, "srbf: fit cache folder");
-    cmd->add_option("--device", args->device, "Vulkan device: index or name substring");
+    cmd->add_option("--csv", args->csv, "Write every run (method, mode, seed, spp, times, errors) to this CSV file");
     cmd->callback([args] {
-        std::vector<std::uint32_t> methods;
-        std::vector<std::string> names;
-        std::stringstream list(args->methods);
-        for (std::string m; std::getline(list, m, ',');) {
-            methods.push_back(render::methodFromName(m));
-            names.push_back(m);
+        const RenderArgs& common = args->common;
+        render::RenderOptions base = renderOptions(common);
+        base.sppPerPass = args->sppPerPass;
+        std::vector<Variant> variants;
+        bool lobes = false;
+        for (const std::string& m : splitList(args->methods)) {
+            variants.push_back(makeVariant(m, base));
+            lobes |= variants.back().options.method == kMethodSrbf;
         }
-        scene::Scene scene = scene::loadScene(args->scene);
-        scene.camera.width = scene.camera.height = args->size;
-        render::PreparedScene prepared = render::prepareScene(scene);
-        bool srbf = false;
-        for (std::uint32_t m : methods) srbf |= m == kMethodSrbf;
-        if (srbf) {
-            args->fit.cacheDir = args->cache;
-            render::prepareSrbfLobes(scene, prepared, args->fit);
-        }
-        gpu::Context context(gpu::ContextOptions{.validation = false, .device = args->device});
+        std::vector<std::uint32_t> levels;
+        for (const std::string& s : splitList(args->spp)) levels.push_back(std::uint32_t(std::stoul(s)));
+        if (variants.empty() || levels.empty()) throw std::invalid_argument("--methods and --spp must not be empty");
+
+        render::PreparedScene prepared = loadPreparedScene(common, lobes);
+        scene::Camera& cam = prepared.camera;
+        cam.width = std::max(8, int(std::lround(cam.width * args->scale)));
+        cam.height = std::max(8, int(std::lround(cam.height * args->scale)));
+        gpu::Context context(gpu::ContextOptions{.validation = false, .device = common.device});
         render::Renderer renderer(context, prepared);
         std::printf("machine: %s, %u hardware threads, load average %s; Vulkan device %s (%s)\n",
                     bench::cpuModel().c_str(), std::thread::hardware_concurrency(), bench::loadAverage().c_str(),
                     context.info().name.c_str(), context.info().driver.c_str());
         // Warm-up: the first dispatch of a kernel compiles it (lavapipe: LLVM).
-        renderer.render({.method = kMethodMis, .spp = 1});
-        for (std::uint32_t m : methods) renderer.render({.method = m, .spp = 1, .keepProducts = args->keep});
+        for (const Variant& v : variants) {
+            render::RenderOptions o = v.options;
+            o.spp = 1;
+            renderer.render(o);
+        }
 
-        io::Image reference;
+        Reference ref;
+        const scene::Camera camera = cam;
         if (!args->reference.empty()) {
-            reference = io::readImage(args->reference, io::TexelPolicy::Raw);
-            if (reference.width != args->size || reference.height != args->size)
-                throw std::runtime_error(args->reference + ": the reference is not " + std::to_string(args->size) + "x" +
-                                         std::to_string(args->size));
+            const std::vector<std::string> halves = splitList(args->reference);
+            if (halves.size() != 2) throw std::invalid_argument("--reference takes two EXRs, A.exr,B.exr");
+            ref.halfA = io::readImage(halves[0], io::TexelPolicy::Raw);
+            ref.halfB = io::readImage(halves[1], io::TexelPolicy::Raw);
+            for (const io::Image* h : {&ref.halfA, &ref.halfB})
+                if (h->width != cam.width || h->height != cam.height)
+                    throw std::runtime_error(args->reference + ": the reference is not " + std::to_string(cam.width) +
+                                             "x" + std::to_string(cam.height));
             std::printf("reference: %s\n", args->reference.c_str());
         } else {
-            render::RenderStats st;
-            reference = renderer.render({.method = kMethodMis, .spp = args->referenceSpp, .sppPerPass = 16}, &st);
-            std::printf("reference: mis, %u spp, GPU %.1f s\n", args->referenceSpp, st.gpuMs / 1000.0);
-            if (!args->saveReference.empty()) io::writeExr(args->saveReference, reference);
+            render::RenderOptions o = base;
+            o.method = kMethodMis;
+            o.heuristic = kHeuristicPower;
+            o.spp = args->referenceSpp / 2;
+            o.sppPerPass = 16;
+            render::RenderStats a, b;
+            o.seed = 1000001;
+            ref.halfA = renderer.render(o, &a);
+            o.seed = 1000002;
+            ref.halfB = renderer.render(o, &b);
+            std::printf("reference: mis (power), two halves of %u spp (seeds 1000001, 1000002), GPU %.1f s\n", o.spp,
+                        (a.gpuMs + b.gpuMs) / 1000.0);
+            if (!args->saveReference.empty()) {
+                io::writeExr(args->saveReference + "_a.exr", ref.halfA);
+                io::writeExr(args->saveReference + "_b.exr", ref.halfB);
+            }
         }
-        std::printf("%s, %dx%d, %u spp per method, %u per pass:\n", args->scene.c_str(), args->size, args->size, args->spp,
-                    args->sppPerPass);
-        std::printf("  %-8s %12s %12s %12s %16s\n", "method", "GPU ms", "ms/spp", "relMSE", "relMSE x ms");
-        for (std::size_t i = 0; i < methods.size(); ++i) {
-            render::RenderStats st;
-            const io::Image img =
-                renderer.render({.method = methods[i], .spp = args->spp, .sppPerPass = args->sppPerPass, .seed = 1,
-                                 .keepProducts = args->keep},
-                                &st);
-            const io::CompareResult c = io::compareImages(img, reference);
-            std::printf("  %-8s %12.1f %12.2f %12.5f %16.2f\n", names[i].c_str(), st.gpuMs, st.gpuMs / args->spp,
-                        c.relMse, c.relMse * st.gpuMs);
+        ref.mean = ref.halfA;
+        double noise = 0.0;
+        for (std::size_t i = 0; i < ref.mean.rgb.size(); ++i) {
+            const double a = ref.halfA.rgb[i], b = ref.halfB.rgb[i], r = 0.5 * (a + b);
+            ref.mean.rgb[i] = float(r);
+            noise += 0.25 * (a - b) * (a - b) / (r * r + 1e-2);
+        }
+        ref.noiseRelMse = noise / double(ref.mean.rgb.size());
+        std::printf("reference noise (relMSE of the mean of the halves, estimated from their difference): %.3g, "
+                    "subtracted below\n",
+                    ref.noiseRelMse);
+        // Deep shadow: pixels whose reference is below a quarter of the same render without shadow
+        // rays (most of the unshadowed product the samplers aim at is occluded there).
+        std::vector<bool> shadow(std::size_t(cam.width) * cam.height, false);
+        std::size_t shadowPixels = 0;
+        {
+            render::RenderOptions o = base;
+            o.method = kMethodMis;
+            o.heuristic = kHeuristicPower;
+            o.noShadows = true;
+            o.spp = std::max(1u, args->referenceSpp / 8);
+            o.sppPerPass = 16;
+            o.seed = 1000003;
+            const io::Image open = renderer.render(o);
+            for (std::size_t i = 0; i < shadow.size(); ++i) {
+                const float* r = &ref.mean.rgb[3 * i];
+                const float* u = &open.rgb[3 * i];
+                shadow[i] = luminance(vec3(r[0], r[1], r[2])) < 0.25f * luminance(vec3(u[0], u[1], u[2]));
+                shadowPixels += shadow[i];
+            }
+        }
+        std::printf("%s at %dx%d, %u seeds, %u spp per pass; relMSE = mean over pixels and channels of "
+                    "(x - ref)^2 / (ref^2 + 0.01); deep shadow: %zu pixels (%.1f%%) below 1/4 of their unshadowed "
+                    "value\n",
+                    common.scene.c_str(), cam.width, cam.height, args->seeds, args->sppPerPass, shadowPixels,
+                    100.0 * double(shadowPixels) / double(shadow.size()));
+
+        for (const Variant& v : variants)
+            std::printf("  %-16s per sample: %s\n", v.name.c_str(), workPerSample(v.options, common.fit.brdfLobes).c_str());
+
+        std::vector<Run> runs;
+        for (std::uint32_t seed = 1; seed <= args->seeds; ++seed)
+            for (std::uint32_t spp : levels)
+                for (const Variant& v : variants) {
+                    Run run{v.name, "spp", seed};
+                    render::RenderOptions o = v.options;
+                    o.seed = seed;
+                    run.err = measure(renderRun(renderer, o, spp, 0.0, camera, run), ref.mean, shadow);
+                    runs.push_back(run);
+                }
+        auto select = [&](const std::string& method, const std::string& mode, std::uint32_t spp) {
+            std::vector<const Run*> out;
+            for (const Run& r : runs)
+                if (r.method == method && r.mode == mode && (mode == "time" || r.spp == spp)) out.push_back(&r);
+            return out;
+        };
+        double budget = args->timeMs;
+        if (budget == 0.0)
+            for (const Variant& v : variants)
+                if (v.baseline) {
+                    budget = summarize(select(v.name, "spp", levels.back()), 0.0).gpuMs;
+                    break;
+                }
+        if (budget > 0.0)
+            for (std::uint32_t seed = 1; seed <= args->seeds; ++seed)
+                for (const Variant& v : variants) {
+                    Run run{v.name, "time", seed};
+                    render::RenderOptions o = v.options;
+                    o.seed = seed;
+                    run.err = measure(renderRun(renderer, o, 0, budget, camera, run), ref.mean, shadow);
+                    runs.push_back(run);
+                }
+
+        auto table = [&](const std::string& mode, std::uint32_t spp) {
+            std::map<std::string, Summary> sums;
+            double best = 0.0;  // the best baseline's relMSE x ms
+            std::string bestName;
+            for (const Variant& v : variants) {
+                sums[v.name] = summarize(select(v.name, mode, spp), ref.noiseRelMse);
+                const double cost = sums[v.name].relMse * sums[v.name].gpuMs;
+                if (v.baseline && (bestName.empty() || cost < best)) {
+                    best = cost;
+                    bestName = v.name;
+                }
+            }
+            if (mode == "spp")
+                std::printf("\nequal spp: %u spp (efficiency = 1 / (relMSE x GPU ms), relative to %s)\n", spp,
+                            bestName.empty() ? "none" : bestName.c_str());
+            else
+                std::printf("\nequal time: %.1f GPU ms per render (relMSE relative to %s)\n", budget,
+                            bestName.empty() ? "none" : bestName.c_str());
+            std::printf("  %-16s %8s %10s %11s %10s %9s %10s %9s %9s\n", "method", "spp", "GPU ms", "relMSE", "+-sd",
+                        "relMSE/b", "efficiency", "shadow/b", "worst.1%");
+            const Summary* b = bestName.empty() ? nullptr : &sums[bestName];
+            for (const Variant& v : variants) {
+                const Summary& s = sums[v.name];
+                const double ratio = b ? s.relMse / b->relMse : 0.0;
+                const double eff = b ? (b->relMse * b->gpuMs) / (s.relMse * s.gpuMs) : 0.0;
+                const double shadowRatio = b && b->shadowRelMse > 0.0 ? s.shadowRelMse / b->shadowRelMse : 0.0;
+                std::printf("  %-16s %8.1f %10.1f %11.4g %10.2g %9.3f %10.3f %9.3f %9.3f%s\n", v.name.c_str(), s.spp,
+                            s.gpuMs, s.relMse, s.spread, ratio, eff, shadowRatio, s.worstShare,
+                            s.nonFinite ? ("  " + std::to_string(s.nonFinite) + " non-finite pixels").c_str() : "");
+            }
+        };
+        for (std::uint32_t spp : levels) table("spp", spp);
+        if (budget > 0.0) table("time", 0);
+
+        if (!args->csv.empty()) {
+            std::ofstream csv(args->csv);
+            csv << "scene,width,height,method,mode,seed,spp,gpu_ms,wall_ms,relmse,relmse_minus_ref_noise,ref_noise,rmse,"
+                   "max_abs,worst_0.1pct_share,shadow_relmse,nonfinite_pixels\n";
+            for (const Run& r : runs)
+                csv << common.scene << ',' << cam.width << ',' << cam.height << ',' << r.method << ',' << r.mode << ','
+                    << r.seed << ',' << r.spp << ',' << r.gpuMs << ',' << r.wallMs << ',' << r.err.relMse << ','
+                    << r.err.relMse - ref.noiseRelMse << ',' << ref.noiseRelMse << ',' << r.err.rmse << ','
+                    << r.err.maxAbs << ',' << r.err.worstShare << ',' << r.err.shadowRelMse << ',' << r.err.nonFinite << '\n';
+            if (!csv) throw std::runtime_error(args->csv + ": could not write");
+            std::printf("wrote %s\n", args->csv.c_str());
         }
     });
 }

@@ -7,19 +7,66 @@
 
 namespace srbf::cli {
 
-void addRenderArgs(CLI::App* cmd, RenderArgs& args) {
+void addRenderArgs(CLI::App* cmd, RenderArgs& args, bool withMethod) {
     cmd->add_option("scene", args.scene, "Scene file (JSON, see docs/scene_format.md)")->required();
-    cmd->add_option("--method", args.method,
-                    "Estimator: cosine (hemisphere), env (env-map importance sampling), brdf (BRDF sampling), "
-                    "mis (env + brdf with multiple importance sampling), srbf (the paper's SRBF product sampling + "
-                    "brdf, MIS; fits the lobes or reuses cached fits)")
-        ->capture_default_str();
+    if (withMethod) {
+        cmd->add_option("--method", args.method,
+                        "Estimator: cosine (hemisphere), env (env-map importance sampling), brdf (BRDF sampling), "
+                        "mis (env + brdf with multiple importance sampling), ris (env + brdf candidates resampled by "
+                        "radiance x BRDF density, one shadow ray), srbf (SRBF product sampling, see --srbf-technique; "
+                        "fits the lobes or reuses cached fits), oracle (benchmark: resampling by the true unshadowed "
+                        "integrand)")
+            ->capture_default_str();
+        cmd->add_option("--aov", args.aov, "Render an AOV instead: normal, depth (distance), primitive (index, -1 = miss)");
+    }
     cmd->add_option("--heuristic", args.heuristic, "MIS heuristic: balance or power")->capture_default_str();
-    cmd->add_option("--aov", args.aov, "Render an AOV instead: normal, depth (distance), primitive (index, -1 = miss)");
+    cmd->add_flag("--mis-compensation", args.misCompensation,
+                  "mis, ris: draw env samples from max(0, L - mean L) (Karlik et al. 2019, as pbrt-v4), leaving dim "
+                  "light to BRDF sampling");
     cmd->add_option("--seed", args.seed, "Random seed")->capture_default_str();
-    cmd->add_option("--keep", args.keep, "srbf: product lobes kept per shading point (n)")
+    cmd->add_option("--candidates", args.candidates, "ris, srbf (ris technique): candidates per sample (K, even)")
+        ->capture_default_str()
+        ->check(CLI::Range(2u, kMaxRisCandidates));
+    cmd->add_option("--oracle-candidates", args.oracleCandidates, "oracle: candidates per sample (even)")
+        ->capture_default_str()
+        ->check(CLI::Range(2u, kMaxRisCandidates));
+    cmd->add_option("--srbf-technique", args.srbfTechnique,
+                    "srbf: ris (candidates resampled by the fitted BRDF lobes x radiance, one shadow ray) or products "
+                    "(the paper's: sample the kept product lobes, MIS with BRDF sampling)")
+        ->capture_default_str()
+        ->check(CLI::IsMember({"ris", "products"}));
+    cmd->add_option("--ris-target", args.risTarget,
+                    "ris: what candidates are resampled by: table (radiance x tabulated rho cos), srbf (radiance x "
+                    "fitted lobes) or true (the unshadowed integrand)")
+        ->capture_default_str()
+        ->check(CLI::IsMember({"table", "srbf", "true"}));
+    cmd->add_option("--srbf-target", args.srbfTarget, "srbf (ris technique): the target, as --ris-target")
+        ->capture_default_str()
+        ->check(CLI::IsMember({"table", "srbf", "true"}));
+    cmd->add_option("--srbf-proposal", args.srbfProposal,
+                    "srbf (ris technique): the BRDF half of the candidates from the fitted lobes (srbf) or the table")
+        ->capture_default_str()
+        ->check(CLI::IsMember({"table", "srbf"}));
+    cmd->add_option("--srbf-compensation", args.srbfCompensation,
+                    "srbf (ris technique): env candidates from the MIS-compensated distribution (on) or the full one")
+        ->capture_default_str()
+        ->check(CLI::IsMember({"on", "off"}));
+    cmd->add_option("--srbf-broad", args.srbfBroad,
+                    "srbf (ris technique): at Lambert points and where the bin's lobes are all broader than "
+                    "--srbf-min-sharpness, use mis (with --srbf-compensation) or resample as elsewhere (ris)")
+        ->capture_default_str()
+        ->check(CLI::IsMember({"mis", "ris"}));
+    cmd->add_option("--keep", args.keep, "srbf (products): product lobes kept per shading point (n)")
         ->capture_default_str()
         ->check(CLI::Range(1u, kMaxKeptProducts));
+    cmd->add_option("--srbf-env-share", args.srbfEnvShare, "srbf (products): share of env-texel sampling in technique A")
+        ->capture_default_str()
+        ->check(CLI::Range(0.0f, 1.0f));
+    cmd->add_option("--srbf-min-sharpness", args.srbfMinSharpness,
+                    "srbf: no products (products technique) or no resampling (ris technique, --srbf-broad mis) where "
+                    "every BRDF lobe of the bin is broader than this")
+        ->capture_default_str()
+        ->check(CLI::Range(0.0f, 1.0e6f));
     cmd->add_option("--env-lobes", args.fit.envLobes, "srbf: env lobes per map (M)")
         ->capture_default_str()
         ->check(CLI::Range(1, 4096));
@@ -44,18 +91,36 @@ render::RenderOptions renderOptions(const RenderArgs& args) {
     options.aov = render::aovFromName(args.aov);
     options.heuristic = render::heuristicFromName(args.heuristic);
     options.keepProducts = args.keep;
+    options.misCompensation = args.misCompensation;
+    options.srbfTechnique = args.srbfTechnique == "products" ? kSrbfProducts : kSrbfRis;
+    options.srbfEnvShare = args.srbfEnvShare;
+    options.srbfMinBrdfSharpness = args.srbfMinSharpness;
+    options.risCandidates = args.candidates;
+    auto target = [](const std::string& t) { return t == "true" ? kRisTargetTrue : t == "srbf" ? kRisTargetSrbf : kRisTargetTable; };
+    options.risTarget = target(args.risTarget);
+    options.srbfTarget = target(args.srbfTarget);
+    options.srbfProposal = args.srbfProposal == "table" ? kRisProposalTable : kRisProposalSrbf;
+    options.srbfCompensation = args.srbfCompensation == "on";
+    options.srbfBroadToMis = args.srbfBroad == "mis";
+    options.oracleCandidates = args.oracleCandidates;
+    if (args.candidates % 2 != 0 || args.oracleCandidates % 2 != 0)
+        throw std::invalid_argument("--candidates and --oracle-candidates must be even");
     options.seed = args.seed;
     return options;
 }
 
 render::PreparedScene loadPreparedScene(const RenderArgs& args, const render::RenderOptions& options) {
+    return loadPreparedScene(args, options.method == kMethodSrbf && options.aov == kAovNone);
+}
+
+render::PreparedScene loadPreparedScene(const RenderArgs& args, bool fitLobes) {
     const scene::Scene scene = scene::loadScene(args.scene);
     render::PreparedScene prepared = render::prepareScene(scene);
     std::printf("scene %s: %zu triangles (%zu degenerate dropped), %zu env map(s); BVH %u nodes, depth %u, "
                 "built in %.1f ms\n",
                 args.scene.c_str(), scene.mesh.triangles.size(), scene.degenerateTriangles, scene.envmaps.size(),
                 prepared.bvh.stats.nodes, prepared.bvh.stats.maxDepth, prepared.bvh.stats.buildMs);
-    if (options.method == kMethodSrbf && options.aov == kAovNone) {
+    if (fitLobes) {
         render::SrbfFitSettings fit = args.fit;
         fit.cacheDir = args.cache;
         fit.useCache = !args.noCache;

@@ -13,15 +13,19 @@ namespace srbf::cli {
 
 struct RenderArgs {
     std::string scene, method = "mis", heuristic = "power", aov, device, cache;
-    std::uint32_t seed = 0, keep = 8;
-    bool validate = false, noCache = false;
+    std::string srbfTechnique = "ris", risTarget = "true", srbfTarget = "true", srbfProposal = "srbf", srbfCompensation = "on", srbfBroad = "mis";
+    std::uint32_t seed = 0, keep = 8, candidates = kRisDefaultCandidates, oracleCandidates = kOracleCandidates;
+    float srbfEnvShare = kSrbfEnvShare, srbfMinSharpness = kSrbfMinBrdfSharpness;
+    bool validate = false, noCache = false, misCompensation = false;
     render::SrbfFitSettings fit;
 };
 
-// Adds the positional scene and --method, --heuristic, --aov, --seed, --keep, the srbf fit
+// Adds the positional scene, --method and --aov (unless !withMethod), --heuristic, --seed, the technique options
+// (--candidates, --oracle-candidates, --srbf-technique, --keep, --srbf-env-share,
+// --srbf-min-sharpness), the srbf fit
 // options (--env-lobes, --env-max-error, --brdf-lobes, --brdf-bins, --cache, --no-cache),
 // --device and --validate. Sample counts are each command's own.
-void addRenderArgs(CLI::App* cmd, RenderArgs& args);
+void addRenderArgs(CLI::App* cmd, RenderArgs& args, bool withMethod = true);
 
 // The options above as the renderer takes them (spp and sppPerPass left at their defaults).
 render::RenderOptions renderOptions(const RenderArgs& args);
@@ -29,5 +33,6 @@ render::RenderOptions renderOptions(const RenderArgs& args);
 // Loads and prepares args.scene, prints a one-line summary, and fits (or loads from the cache)
 // the SRBF lobes when `options` asks for --method srbf.
 render::PreparedScene loadPreparedScene(const RenderArgs& args, const render::RenderOptions& options);
+render::PreparedScene loadPreparedScene(const RenderArgs& args, bool fitLobes);
 
 }  // namespace srbf::cli

@@ -231,9 +231,64 @@ TEST(ProductSampling, MixtureOfKeptProductsFollowsItsPdf) {
     EXPECT_GT(r.p, 0.01);
 }
 
-TEST(EnvSampling, SamplesFollowThePdfWhichIntegratesToOne) {
+TEST(RisSampling, SrbfLobeProposalFollowsItsPdf) {
+    // kMethodRis's SRBF BRDF proposal (risLobeSample) against its pdf (risLobePdf of risLobes)
+    // over the whole sphere: random lobes of one theta_o bin from broad to very sharp, one
+    // black, rotated by phi_o; the pdf integrates to 1 and the lobe sums are the lobes.
+    std::mt19937 rng(11);
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    std::normal_distribution<float> g;
+    std::vector<SgLobeGpu> lobes;
+    for (float sharpness : {1.5f, 12.0f, 90.0f, 700.0f}) {
+        const vec3 axis = normalize(vec3(g(rng), g(rng), std::abs(g(rng)) + 0.3f));
+        lobes.push_back(SgLobeGpu{vec4(axis, sharpness), vec4(vec3(1.0f), std::log(0.05f + 2.0f * u(rng)))});
+    }
+    lobes.push_back(SgLobeGpu{vec4(0, 0, 1, 50.0f), vec4(vec3(0.0f), -1.0e30f)});  // black: never chosen
+    SceneView view{};
+    view.lobes = lobes.data();
+    MaterialGpu m{};
+    m.kind = uvec4(kMaterialMeasured, 0u, 0u, 0u);
+    m.srbf = uvec4(0u, 1u, std::uint32_t(lobes.size()), 0u);
+    SurfacePoint sp{};
+    sp.ns = sp.ng = vec3(0, 0, 1);
+    const vec3 wo = normalize(vec3(0.5f, 0.6f, 0.6f));
+    const RisShading r = risShading(view, sp, m, wo, kRisTargetTrue, kRisProposalSrbf, 0u, false);
+    ASSERT_EQ(r.proposal, kRisProposalSrbf);
+    double albedo = 0.0;
+    for (std::size_t k = 0; k + 1 < lobes.size(); ++k)
+        albedo += std::exp(double(lobes[k].rgbLogLum.w)) * 2.0 * M_PI * (1.0 - std::exp(-2.0 * lobes[k].axisSharpness.w)) /
+                  lobes[k].axisSharpness.w;
+    EXPECT_NEAR(r.lobeAlbedo, albedo, 1e-5 * albedo);
+    const float phiO = std::atan2(wo.y, wo.x);
+    const vec3 probe = normalize(vec3(0.2f, -0.3f, 0.9f));
+    double direct = 0.0;
+    for (std::size_t k = 0; k + 1 < lobes.size(); ++k)
+        direct += std::exp(double(lobes[k].rgbLogLum.w)) *
+                  std::exp(-double(lobes[k].axisSharpness.w) *
+                           (1.0 - double(dot(rotateZ(vec3(lobes[k].axisSharpness), phiO), probe))));
+    EXPECT_NEAR(risLobes(view, r, probe), direct, 1e-4 * direct);
+    const SphereCheck c = checkSphereSampler(
+        [&](vec3 w) { return double(risLobePdf(r, risLobes(view, r, w), pdfCosineHemisphere(w.z))); },
+        [&](vec3& w) {
+            w = risLobeSample(view, r, vec3(u(rng), u(rng), u(rng)));
+            return true;
+        },
+        false, 8, 500000);
+    std::printf("SRBF lobe proposal: pdf integral %.5f, chi2 %.1f (dof %d), p = %.3g\n", c.integral, c.chi2.stat,
+                c.chi2.dof, c.chi2.p);
+    EXPECT_NEAR(c.integral, 1.0, 3e-3);
+    EXPECT_GT(c.chi2.p, 0.01);
+}
+
+class EnvSampling : public ::testing::TestWithParam<bool> {};
+
+TEST_P(EnvSampling, SamplesFollowThePdfWhichIntegratesToOne) {
     // sampleEnv / pdfEnv (integrator.glsl) on the CPU over two rotated maps of different sizes,
-    // one with a bright small patch: chi-square over the sphere, and the pdf's integral.
+    // one with a bright small patch: chi-square over the sphere, and the pdf's integral; with
+    // the full distributions and with MIS-compensated ones (here built as luminance minus the
+    // map's mean, clamped at 0, times the solid angle, which prepareScene also does; the
+    // estimator tests check that prepareScene's give unbiased MIS).
+    const bool compensated = GetParam();
     auto makeMap = [](int w, int h, auto f) {
         std::vector<vec4> texels;
         std::vector<double> weights;
@@ -249,10 +304,26 @@ TEST(EnvSampling, SamplesFollowThePdfWhichIntegratesToOne) {
     const auto [t1, w1] = makeMap(64, 32, [](int x, int y) { return (y == 9 && x >= 10 && x < 13) ? vec3(300.0f) : vec3(0.0f); });
     std::vector<vec4> texels = t0;
     texels.insert(texels.end(), t1.begin(), t1.end());
+    auto compensate = [](std::vector<double> w, int width, int height) {
+        double power = 0.0;
+        for (double v : w) power += v;
+        for (int y = 0; y < height; ++y) {
+            const double solidAngle = latlongTexelSolidAngle(y, width, height);
+            for (int x = 0; x < width; ++x) {
+                double& v = w[std::size_t(y * width + x)];
+                v = std::max(0.0, v / solidAngle - power / (4.0 * M_PI)) * solidAngle;
+            }
+        }
+        return w;
+    };
     std::vector<float> dist;
     const double p0 = render::appendDistribution2D(w0, 32, 16, dist);
     const std::uint32_t offset1 = std::uint32_t(dist.size());
     const double p1 = render::appendDistribution2D(w1, 64, 32, dist);
+    const std::uint32_t compensated0 = std::uint32_t(dist.size());
+    render::appendDistribution2D(compensate(w0, 32, 16), 32, 16, dist);
+    const std::uint32_t compensated1 = std::uint32_t(dist.size());
+    render::appendDistribution2D(compensate(w1, 64, 32), 64, 32, dist);
     std::vector<EnvMapGpu> maps(2);
     for (int m = 0; m < 2; ++m) {
         const glm::mat3 toMap = glm::transpose(test::rotationY(m == 0 ? 40.0f : -110.0f));
@@ -262,6 +333,8 @@ TEST(EnvSampling, SamplesFollowThePdfWhichIntegratesToOne) {
     }
     maps[0].extent = uvec4(0u, 32u, 16u, 0u);
     maps[1].extent = uvec4(32u * 16u, 64u, 32u, offset1);
+    maps[0].sampling = uvec4(compensated0, 0u, 0u, 0u);
+    maps[1].sampling = uvec4(compensated1, 0u, 0u, 0u);
     const float q0 = float(p0 / (p0 + p1));
     maps[0].scale = vec4(1.0f, q0, 0.0f, q0);
     maps[1].scale = vec4(1.0f, 1.0f - q0, q0, 1.0f);
@@ -272,20 +345,22 @@ TEST(EnvSampling, SamplesFollowThePdfWhichIntegratesToOne) {
 
     std::mt19937 rng(3);
     std::uniform_real_distribution<float> u(0.0f, 1.0f);
-    const SphereCheck c = checkSphereSampler([&](vec3 w) { return double(pdfEnv(view, 2u, w)); },
+    const SphereCheck c = checkSphereSampler([&](vec3 w) { return double(pdfEnv(view, 2u, compensated, w)); },
                                              [&](vec3& w) {
                                                  float pdf;
-                                                 return sampleEnv(view, 2u, vec3(u(rng), u(rng), u(rng)), w, pdf) &&
+                                                 return sampleEnv(view, 2u, compensated, vec3(u(rng), u(rng), u(rng)), w, pdf) &&
                                                         pdf > 0.0f;
                                              },
                                              true, 96, 500000);
     ASSERT_EQ(c.failed, 0);
     const test::Chi2& r = c.chi2;
     const double integral = c.integral;
-    std::printf("env sampling (2 maps, %.3f / %.3f of the power): pdf integral %.5f, chi2 %.1f (dof %d), p = %.3g\n",
-                q0, 1.0f - q0, integral, r.stat, r.dof, r.p);
+    std::printf("env sampling (2 maps, %.3f / %.3f of the power%s): pdf integral %.5f, chi2 %.1f (dof %d), p = %.3g\n",
+                q0, 1.0f - q0, compensated ? ", compensated" : "", integral, r.stat, r.dof, r.p);
     // The midpoint rule (96 x 96 points per bin) over bins that cut through texels, where the
     // pdf jumps: it converges slowly (8: 1.9%, 32: 0.6%, 96: 0.2% off), hence 3e-3.
     EXPECT_NEAR(integral, 1.0, 3e-3);
     EXPECT_GT(r.p, 0.01);
 }
+
+INSTANTIATE_TEST_SUITE_P(FullAndCompensated, EnvSampling, ::testing::Bool());

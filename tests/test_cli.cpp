@@ -246,7 +246,7 @@ TEST(Cli, RenderWritesExrAndPng) {
     const fs::path dir = scratch();
     const fs::path scene = writeScene(dir, "\"type\": \"measured\", \"file\": \"" +
                                                (fs::path(SRBF_SCENES) / "brdf" / "garnet_red.brdf").string() + "\"");
-    for (const char* method : {"cosine", "env", "brdf", "mis"}) {
+    for (const char* method : {"cosine", "env", "brdf", "mis", "ris", "oracle"}) {
         const fs::path out = dir / "out" / (std::string(method) + ".exr");
         const Result r = runSrbf({"render", scene.string(), "--out", out.string(), "--spp", "2", "--method", method,
                                   "--validate"},
@@ -257,6 +257,32 @@ TEST(Cli, RenderWritesExrAndPng) {
         EXPECT_EQ(img.height, 16);
         EXPECT_TRUE(fs::exists(fs::path(out).replace_extension(".png")));
     }
+}
+
+TEST(Cli, BenchMethodsKeepsTheAspectAndWritesEveryRun) {
+    // 24x16 at --scale 0.5: 12x8, not square. 2 methods x 2 spp levels x 2 seeds at equal spp,
+    // then 2 methods x 2 seeds at equal time: 12 CSV rows after the header.
+    const fs::path dir = scratch();
+    const fs::path scene = writeScene(dir);
+    const fs::path csv = dir / "runs.csv";
+    const Result r = runSrbf({"bench", "methods", scene.string(), "--methods", "mis,ris:4", "--spp", "2,4", "--seeds",
+                              "2", "--scale", "0.5", "--reference-spp", "32", "--csv", csv.string()},
+                             dir);
+    ASSERT_EQ(r.rc, 0) << r.err;
+    EXPECT_NE(r.out.find("at 12x8"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("equal time"), std::string::npos) << r.out;
+    std::istringstream lines(readText(csv));
+    std::string line;
+    int rows = 0, timeRows = 0;
+    std::getline(lines, line);
+    EXPECT_EQ(line.rfind("scene,width,height,method,mode,seed,spp,gpu_ms", 0), 0u) << line;
+    while (std::getline(lines, line)) {
+        ++rows;
+        timeRows += line.find(",time,") != std::string::npos;
+        EXPECT_NE(line.find(",12,8,"), std::string::npos) << line;
+    }
+    EXPECT_EQ(rows, 12);
+    EXPECT_EQ(timeRows, 4);
 }
 
 TEST(Cli, RenderBadInputsFailWithoutOutput) {

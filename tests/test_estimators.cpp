@@ -118,6 +118,10 @@ namespace {
 struct Case {
     const char* name;
     std::uint32_t method, heuristic, spp;
+    std::uint32_t srbfTechnique = kSrbfRis;
+    bool misCompensation = false;
+    std::uint32_t target = kRisTargetTrue;  // of ris and srbf's ris technique
+    std::uint32_t proposal = kRisProposalSrbf;  // srbf's
 };
 
 // Renders every case on a tilted Lambert plane under `maps` and compares the image mean of each
@@ -158,7 +162,10 @@ void checkUnbiased(const std::vector<io::Image>& images, const std::vector<scene
     std::printf("reference radiance (%.5f, %.5f, %.5f)\n", ref[0], ref[1], ref[2]);
     for (const Case& k : cases) {
         const io::Image img = renderer.render({.method = k.method, .spp = k.spp, .sppPerPass = 16, .seed = 7,
-                                               .heuristic = k.heuristic});
+                                               .heuristic = k.heuristic, .misCompensation = k.misCompensation,
+                                               .srbfTechnique = k.srbfTechnique, .risTarget = k.target,
+                                               .srbfTarget = k.target, .srbfProposal = k.proposal,
+                                               .oracleCandidates = 32});
         const int pixels = img.width * img.height;
         for (int c = 0; c < 3; ++c) {
             double mean = 0.0, sq = 0.0;
@@ -185,8 +192,8 @@ void checkUnbiased(const std::vector<io::Image>& images, const std::vector<scene
 }  // namespace
 
 // Every pixel is an independent estimate of the same integral, so the image mean has a known
-// standard error. |z| <= 4 over the 48 (case, channel) pairs of these three tests fails a
-// correct estimator with probability < 4e-3.
+// standard error. |z| <= 4 over the 87 (case, channel) pairs of these three tests fails a
+// correct estimator with probability < 6e-3.
 TEST_F(EstimatorTest, EveryMethodConvergesUnderASmoothSky) {
     const io::Image sky = makeMap(64, 32, [](int x, int y) { return vec3(0.3f + 0.01f * y, 0.4f, 0.5f + 0.005f * x); });
     checkUnbiased({sky}, {{save("sky.exr", sky), test::rotationY(30.0f), 1.0f}},
@@ -194,7 +201,10 @@ TEST_F(EstimatorTest, EveryMethodConvergesUnderASmoothSky) {
                    {"brdf", kMethodBrdf, kHeuristicPower, 16},
                    {"env", kMethodEnv, kHeuristicPower, 128},
                    {"mis balance", kMethodMis, kHeuristicBalance, 16},
-                   {"srbf", kMethodSrbf, kHeuristicPower, 16}});
+                   {"ris", kMethodRis, kHeuristicPower, 16},
+                   {"oracle", kMethodOracle, kHeuristicPower, 16},
+                   {"srbf", kMethodSrbf, kHeuristicPower, 16},
+                   {"srbf products", kMethodSrbf, kHeuristicPower, 16, kSrbfProducts}});
 }
 
 TEST_F(EstimatorTest, EnvAndMisConvergeUnderASunAndASky) {
@@ -209,7 +219,12 @@ TEST_F(EstimatorTest, EnvAndMisConvergeUnderASunAndASky) {
                   {{"env", kMethodEnv, kHeuristicPower, SRBF_SPP},
                    {"mis balance", kMethodMis, kHeuristicBalance, SRBF_SPP},
                    {"mis power", kMethodMis, kHeuristicPower, SRBF_SPP},
-                   {"srbf", kMethodSrbf, kHeuristicPower, SRBF_SPP}},
+                   {"mis compensated", kMethodMis, kHeuristicPower, SRBF_SPP, kSrbfRis, true},
+                   {"ris", kMethodRis, kHeuristicPower, SRBF_SPP},
+                   {"ris compensated", kMethodRis, kHeuristicPower, SRBF_SPP, kSrbfRis, true},
+                   {"oracle", kMethodOracle, kHeuristicPower, SRBF_SPP},
+                   {"srbf", kMethodSrbf, kHeuristicPower, SRBF_SPP},
+                   {"srbf products", kMethodSrbf, kHeuristicPower, SRBF_SPP, kSrbfProducts}},
                   {}, test::rotationY(-75.0f) * latlongTexelDirection(41, 20, 128, 64));
 }
 
@@ -227,7 +242,13 @@ TEST_F(EstimatorTest, MeasuredGarnetRedConvergesWithEveryMethod) {
                    {"env", kMethodEnv, kHeuristicPower, 512},
                    {"mis balance", kMethodMis, kHeuristicBalance, 64},
                    {"mis power", kMethodMis, kHeuristicPower, 64},
-                   {"srbf", kMethodSrbf, kHeuristicPower, 128}},
+                   {"mis compensated", kMethodMis, kHeuristicPower, 64, kSrbfRis, true},
+                   {"ris", kMethodRis, kHeuristicPower, 64},
+                   {"oracle", kMethodOracle, kHeuristicPower, 64},
+                   {"srbf", kMethodSrbf, kHeuristicPower, 64},
+                   {"ris table", kMethodRis, kHeuristicPower, 64, kSrbfRis, false, kRisTargetTable},
+                   {"srbf lobes", kMethodSrbf, kHeuristicPower, 128, kSrbfRis, false, kRisTargetSrbf, kRisProposalTable},
+                   {"srbf products", kMethodSrbf, kHeuristicPower, 128, kSrbfProducts}},
                   std::filesystem::path(SRBF_SCENES) / "brdf" / "garnet_red.brdf",
                   test::rotationY(30.0f) * latlongTexelDirection(23, 10, 64, 32));
 }
@@ -266,7 +287,7 @@ TEST_F(EstimatorTest, HardMapsGiveFinitePixels) {
         for (vec3 n : {vec3(0, 1, 0), normalize(vec3(0.0f, 0.02f, 1.0f))}) {
             const render::PreparedScene prepared = render::prepareScene(planeScene(n, vec3(0.8f), {{file, glm::mat3(1.0f), 1.0f}}, 8));
             render::Renderer renderer(test::gpuContext(), prepared);
-            for (std::uint32_t method : {kMethodCosine, kMethodEnv, kMethodMis}) {
+            for (std::uint32_t method : {kMethodCosine, kMethodEnv, kMethodMis, kMethodRis, kMethodOracle}) {
                 render::RenderStats stats;
                 const io::Image out = renderer.render({.method = method, .spp = 8}, &stats);
                 for (float v : out.rgb) ASSERT_TRUE(std::isfinite(v) && v >= 0.0f) << name << " method " << method;
@@ -287,7 +308,7 @@ TEST_F(EstimatorTest, RealHardMapsGiveFinitePixels) {
                     planeScene(vec3(0, 1, 0), vec3(0.8f), {{scenes / "envmaps" / map, test::rotationY(20.0f), 1.0f}}, 8, view,
                                measured ? scenes / "brdf" / "garnet_red.brdf" : std::filesystem::path()));
                 render::Renderer renderer(test::gpuContext(), prepared);
-                for (std::uint32_t method : {kMethodCosine, kMethodEnv, kMethodBrdf, kMethodMis}) {
+                for (std::uint32_t method : {kMethodCosine, kMethodEnv, kMethodBrdf, kMethodMis, kMethodRis, kMethodOracle}) {
                     render::RenderStats stats;
                     const io::Image out = renderer.render({.method = method, .spp = 16}, &stats);
                     for (float v : out.rgb) ASSERT_TRUE(std::isfinite(v) && v >= 0.0f) << map << " method " << method;

@@ -136,8 +136,20 @@ TEST_F(RenderTest, GpuMatchesCpuReference) {
     }
     render::Renderer renderer(test::gpuContext(), prepared);
     const std::uint32_t spp = 4;
-    for (std::uint32_t method : {kMethodCosine, kMethodEnv, kMethodBrdf, kMethodMis, kMethodSrbf}) {
-        const io::Image gpuImg = renderer.render({.method = method, .aov = kAovNone, .spp = spp, .sppPerPass = 2});
+    struct Case {
+        std::uint32_t method, srbfTechnique = kSrbfRis, target = kRisTargetTrue, proposal = kRisProposalSrbf;
+        bool compensation = false;
+    };
+    for (const Case tc : {Case{kMethodCosine}, Case{kMethodEnv}, Case{kMethodBrdf}, Case{kMethodMis},
+                          Case{kMethodMis, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, true}, Case{kMethodRis},
+                          Case{kMethodRis, kSrbfRis, kRisTargetTable}, Case{kMethodOracle}, Case{kMethodSrbf},
+                          Case{kMethodSrbf, kSrbfRis, kRisTargetSrbf, kRisProposalTable}, Case{kMethodSrbf, kSrbfProducts}}) {
+        const std::uint32_t method = tc.method;
+        const render::RenderOptions options{.method = method, .aov = kAovNone, .spp = spp, .sppPerPass = 2,
+                                            .misCompensation = tc.compensation, .srbfTechnique = tc.srbfTechnique,
+                                            .risTarget = tc.target, .srbfTarget = tc.target,
+                                            .srbfProposal = tc.proposal, .oracleCandidates = 16};
+        const io::Image gpuImg = renderer.render(options);
         const SceneView view = prepared.view();
         const scene::Camera& cam = prepared.camera;
         int differing = 0;
@@ -148,7 +160,7 @@ TEST_F(RenderTest, GpuMatchesCpuReference) {
                 // within a pass).
                 vec4 sum(0.0f);
                 for (std::uint32_t k = 0; k < spp; k += 2)
-                    sum += renderPixelPass(view, render::makeRenderPush(prepared, {.method = method}, k, 2), uvec2(x, y));
+                    sum += renderPixelPass(view, render::makeRenderPush(prepared, options, k, 2), uvec2(x, y));
                 const float* g = gpuImg.texel(x, y);
                 double e = 0.0;
                 for (int c = 0; c < 3; ++c) {
@@ -161,9 +173,17 @@ TEST_F(RenderTest, GpuMatchesCpuReference) {
                 worst = std::max(worst, e);
             }
         const int pixels = cam.width * cam.height;
-        std::printf("method %u, GPU vs CPU: %d of %d pixels differ by more than 1e-4 relative (max %.3g); means %.6f vs %.6f\n",
-                    method, differing, pixels, worst, meanGpu / pixels, meanCpu / pixels);
-        EXPECT_EQ(differing, 0) << "method " << method;
+        std::printf("method %u (srbf technique %u), GPU vs CPU: %d of %d pixels differ by more than 1e-4 relative (max %.3g); means %.6f vs %.6f\n",
+                    method, tc.srbfTechnique, differing, pixels, worst, meanGpu / pixels, meanCpu / pixels);
+        // Two discrete decisions can flip on a few-ulp difference between lavapipe's
+        // exp/log/atan and libm: resampling keeps a candidate where u * weightSum < weight, and
+        // a compensated env pdf is 0 in cells beside positive ones, so a direction on a cell edge
+        // can see either (seen: 1 pixel of 1024 with the oracle, 1 with compensated mis). Such a
+        // flip changes a pixel by far more than 1e-4, so it cannot hide a formula error that
+        // moves many pixels.
+        const bool flips = tc.compensation || method == kMethodRis || method == kMethodOracle ||
+                           (method == kMethodSrbf && tc.srbfTechnique == kSrbfRis);
+        EXPECT_LE(differing, flips ? pixels / 256 : 0) << "method " << method;
         EXPECT_NEAR(meanGpu, meanCpu, 1e-4 * meanCpu) << "method " << method;
     }
 }

@@ -98,9 +98,14 @@ SRBF_FN vec3 envRadiance(SCENE_PARAM uint count, vec3 w) {
     return radiance;
 }
 
+// The offset of a map's sampling distribution: proportional to luminance x solid angle, or
+// (compensated, for MIS with BRDF sampling; Karlik et al. 2019, as pbrt-v4) to
+// max(0, luminance - its mean) x solid angle, which leaves the dim texels to the BRDF samples.
+SRBF_FN uint envDistOffset(EnvMapGpu e, bool compensated) { return compensated ? e.sampling.x : e.extent.w; }
+
 // Solid-angle pdf of sampleEnv for direction w: the mixture over maps of
 // P(map) * p_map(u, v) / (2 pi^2 sin theta), theta that of w in the map's frame.
-SRBF_FN float pdfEnv(SCENE_PARAM uint count, vec3 w) {
+SRBF_FN float pdfEnv(SCENE_PARAM uint count, bool compensated, vec3 w) {
     float pdf = 0.0f;
     for (uint m = 0u; m < count; ++m) {
         EnvMapGpu e = SCENE_ENVMAP(m);
@@ -111,21 +116,41 @@ SRBF_FN float pdfEnv(SCENE_PARAM uint count, vec3 w) {
         vec2 uv = directionToLatlong(d);
         uint x = min(uint(uv.x * float(e.extent.y)), e.extent.y - 1u);
         uint y = min(uint(uv.y * float(e.extent.z)), e.extent.z - 1u);
-        float pdfUv = distPdfCell(SCENE_DIST e.extent.w, e.extent.y, e.extent.z, x, y);
+        float pdfUv = distPdfCell(SCENE_DIST envDistOffset(e, compensated), e.extent.y, e.extent.z, x, y);
         pdf += e.scale.y * latlongPdfToSolidAngle(pdfUv, sinTheta);
     }
     return pdf;
 }
 
+// envRadiance and pdfEnv of one direction, sharing each map's lookup (the RIS candidates need both).
+SRBF_FN vec3 envRadiancePdf(SCENE_PARAM uint count, bool compensated, vec3 w, OUT(float) pdf) {
+    vec3 radiance = vec3(0.0f);
+    pdf = 0.0f;
+    for (uint m = 0u; m < count; ++m) {
+        EnvMapGpu e = SCENE_ENVMAP(m);
+        vec3 d = envToMap(e, w);
+        vec2 uv = directionToLatlong(d);
+        uint x = min(uint(uv.x * float(e.extent.y)), e.extent.y - 1u);
+        uint y = min(uint(uv.y * float(e.extent.z)), e.extent.z - 1u);
+        radiance += e.scale.x * vec3(SCENE_ENV_TEXEL(e.extent.x + y * e.extent.y + x));
+        float sinTheta = sqrt(d.x * d.x + d.z * d.z);
+        if (e.scale.y > 0.0f && sinTheta > 0.0f)
+            pdf += e.scale.y *
+                   latlongPdfToSolidAngle(
+                       distPdfCell(SCENE_DIST envDistOffset(e, compensated), e.extent.y, e.extent.z, x, y), sinTheta);
+    }
+    return radiance;
+}
+
 // Picks a map by u.x (proportional to its power), then a direction inside it by u.yz.
 // Returns false when no map can be chosen (wi is then (0, 1, 0)). Its pdf is pdfEnv's.
-SRBF_FN bool sampleEnvDirection(SCENE_PARAM uint count, vec3 u, OUT(vec3) wi) {
+SRBF_FN bool sampleEnvDirection(SCENE_PARAM uint count, bool compensated, vec3 u, OUT(vec3) wi) {
     wi = vec3(0.0f, 1.0f, 0.0f);
     for (uint m = 0u; m < count; ++m) {
         EnvMapGpu e = SCENE_ENVMAP(m);
         if (u.x >= e.scale.z && u.x < e.scale.w) {
             float pdfUv;
-            vec2 uv = distSample(SCENE_DIST e.extent.w, e.extent.y, e.extent.z, vec2(u.y, u.z), pdfUv);
+            vec2 uv = distSample(SCENE_DIST envDistOffset(e, compensated), e.extent.y, e.extent.z, vec2(u.y, u.z), pdfUv);
             wi = envFromMap(e, latlongToDirection(uv));
             return true;
         }
@@ -135,10 +160,10 @@ SRBF_FN bool sampleEnvDirection(SCENE_PARAM uint count, vec3 u, OUT(vec3) wi) {
 
 // sampleEnvDirection with its pdf (pdfEnv). Returns false when no map can be sampled (all
 // black) or the pdf is 0.
-SRBF_FN bool sampleEnv(SCENE_PARAM uint count, vec3 u, OUT(vec3) wi, OUT(float) pdf) {
+SRBF_FN bool sampleEnv(SCENE_PARAM uint count, bool compensated, vec3 u, OUT(vec3) wi, OUT(float) pdf) {
     pdf = 0.0f;
-    if (!sampleEnvDirection(SCENE_ARG count, u, wi)) return false;
-    pdf = pdfEnv(SCENE_ARG count, wi);
+    if (!sampleEnvDirection(SCENE_ARG count, compensated, u, wi)) return false;
+    pdf = pdfEnv(SCENE_ARG count, compensated, wi);
     return pdf > 0.0f;
 }
 
@@ -212,36 +237,67 @@ SRBF_FN uint brdfBin(vec3 wo) {
     return min(uint(thetaO / (0.5f * kPi) * float(kBrdfThetaOBins)), kBrdfThetaOBins - 1u);
 }
 
-// Solid-angle pdf of materialSample.
-SRBF_FN float materialPdf(SCENE_PARAM MaterialGpu m, vec3 wi, vec3 wo) {
-    if (wi.z <= 0.0f || wo.z <= 0.0f) return 0.0f;
+// What materialPdf and materialSample need of wo, computed once per shading point: the
+// offset of the theta_o bin's sampling distribution (measured) and phi_o.
+struct MaterialSampling {
+    uint offset;
+    float phiO;
+};
+
+SRBF_FN MaterialSampling materialSampling(MaterialGpu m, vec3 wo) {
+    MaterialSampling ms;
+    ms.phiO = atan(wo.y, wo.x);
+    ms.offset = m.kind.x == kMaterialLambert ? 0u : m.kind.y + brdfBin(wo) * m.kind.z;
+    return ms;
+}
+
+// The two parts of materialSample's solid-angle pdf at wi (wo above the horizon: ms is
+// materialSampling's for it): x, the tabulated rho cos distribution (Lambert: the cosine), and
+// y, the cosine's; the pdf is materialPdfMix of them.
+SRBF_FN vec2 materialPdfParts(SCENE_PARAM MaterialGpu m, MaterialSampling ms, vec3 wi) {
+    if (wi.z <= 0.0f) return vec2(0.0f);
     float pdfCos = pdfCosineHemisphere(wi.z);
-    if (m.kind.x == kMaterialLambert) return pdfCos;
+    if (m.kind.x == kMaterialLambert) return vec2(pdfCos);
     float sinThetaI = length(vec2(wi.x, wi.y));
-    if (sinThetaI <= 0.0f) return kBrdfDefensive * pdfCos;
+    if (sinThetaI <= 0.0f) return vec2(0.0f, pdfCos);
     float thetaI = atan(sinThetaI, wi.z);
-    float phi = atan(wi.y, wi.x) - atan(wo.y, wo.x);
+    float phi = atan(wi.y, wi.x) - ms.phiO;
     if (phi < 0.0f) phi += kTwoPi;
     if (phi >= kTwoPi) phi -= kTwoPi;
     uint x = min(uint(phi * kInvTwoPi * float(kBrdfPhiBins)), kBrdfPhiBins - 1u);
     uint y = min(uint(thetaI / (0.5f * kPi) * float(kBrdfThetaBins)), kBrdfThetaBins - 1u);
-    uint offset = m.kind.y + brdfBin(wo) * m.kind.z;
-    float pdfUv = distPdfCell(SCENE_DIST offset, kBrdfPhiBins, kBrdfThetaBins, x, y);
+    float pdfUv = distPdfCell(SCENE_DIST ms.offset, kBrdfPhiBins, kBrdfThetaBins, x, y);
     // (u, v) = (phi / 2 pi, theta / (pi / 2)): d omega = pi^2 sin(theta) du dv.
-    return (1.0f - kBrdfDefensive) * pdfUv / (kPi * kPi * sinThetaI) + kBrdfDefensive * pdfCos;
+    return vec2(pdfUv / (kPi * kPi * sinThetaI), pdfCos);
 }
 
-// Importance-samples wi for wo (local frame) from u in [0,1)^3.
-SRBF_FN vec3 materialSample(SCENE_PARAM MaterialGpu m, vec3 wo, vec3 u) {
+SRBF_FN float materialPdfMix(MaterialGpu m, vec2 parts) {
+    return m.kind.x == kMaterialLambert ? parts.x : (1.0f - kBrdfDefensive) * parts.x + kBrdfDefensive * parts.y;
+}
+
+SRBF_FN float materialPdfAt(SCENE_PARAM MaterialGpu m, MaterialSampling ms, vec3 wi) {
+    return materialPdfMix(m, materialPdfParts(SCENE_ARG m, ms, wi));
+}
+
+SRBF_FN float materialPdf(SCENE_PARAM MaterialGpu m, vec3 wi, vec3 wo) {
+    if (wo.z <= 0.0f) return 0.0f;
+    return materialPdfAt(SCENE_ARG m, materialSampling(m, wo), wi);
+}
+
+// Importance-samples wi (local frame) from u in [0,1)^3.
+SRBF_FN vec3 materialSampleAt(SCENE_PARAM MaterialGpu m, MaterialSampling ms, vec3 u) {
     if (m.kind.x == kMaterialLambert) return sampleCosineHemisphere(vec2(u.y, u.z));
     if (u.x < kBrdfDefensive) return sampleCosineHemisphere(vec2(u.y, u.z));
     float pdfUv;
-    uint offset = m.kind.y + brdfBin(wo) * m.kind.z;
-    vec2 uv = distSample(SCENE_DIST offset, kBrdfPhiBins, kBrdfThetaBins, vec2(u.y, u.z), pdfUv);
-    float phi = kTwoPi * uv.x + atan(wo.y, wo.x);
+    vec2 uv = distSample(SCENE_DIST ms.offset, kBrdfPhiBins, kBrdfThetaBins, vec2(u.y, u.z), pdfUv);
+    float phi = kTwoPi * uv.x + ms.phiO;
     float theta = 0.5f * kPi * uv.y;
     float st = sin(theta);
     return vec3(st * cos(phi), st * sin(phi), cos(theta));
+}
+
+SRBF_FN vec3 materialSample(SCENE_PARAM MaterialGpu m, vec3 wo, vec3 u) {
+    return materialSampleAt(SCENE_ARG m, materialSampling(m, wo), u);
 }
 
 // ---- SRBF product sampling (Tsai et al. 2008, section 5) -----------------------------------
@@ -383,7 +439,7 @@ SRBF_FN ProductSet buildProducts(SCENE_PARAM MaterialGpu m, vec3 ns, vec3 wo, ui
 }
 
 // The sharpest of the material's BRDF lobes in the theta_o bin of wo (0 without lobes):
-// renderSample forms no products below kSrbfMinBrdfSharpness.
+// renderSample forms no products below its minimum sharpness (RenderPush.options3.w).
 SRBF_FN float brdfBinMaxSharpness(SCENE_PARAM MaterialGpu m, vec3 wo, uint envLobes) {
     uint bins = m.srbf.y;
     if (bins == 0u) return 0.0f;
@@ -425,6 +481,174 @@ SRBF_FN float misWeight(uint heuristic, float pdfA, float pdfB) {
     if (!(pdfA > 0.0f)) return 0.0f;
     float r = pdfB / pdfA;
     return heuristic == kHeuristicPower ? 1.0f / (1.0f + r * r) : 1.0f / (1.0f + r);
+}
+
+// ---- resampled importance sampling of the unshadowed product (Talbot et al. 2005) ----------
+
+// What a shading point's RIS needs to know of its material.
+struct RisShading {
+    SurfacePoint s;
+    MaterialGpu m;
+    vec3 wo;           // local frame
+    MaterialSampling ms;
+    bool compensated;  // env candidates from the MIS-compensated distributions
+    uint target;       // kRisTarget*
+    uint proposal;     // kRisProposal*: the BRDF half of the candidates
+    uint lobeFirst;    // kRisTargetSrbf: first lobe of the theta_o bin of wo, lobe count
+    uint lobeCount;
+    float lobeAlbedo;  // kRisTargetSrbf: the bin's lobes integrated over the sphere (luminance)
+};
+
+SRBF_FN RisShading risShading(SCENE_PARAM SurfacePoint s, MaterialGpu m, vec3 wo, uint target, uint proposal,
+                              uint envLobes, bool compensated) {
+    RisShading r;
+    r.compensated = compensated;
+    r.proposal = proposal;
+    r.s = s;
+    r.m = m;
+    r.wo = wo;
+    r.ms = materialSampling(m, wo);
+    r.target = target;
+    r.lobeFirst = 0u;
+    r.lobeCount = 0u;
+    r.lobeAlbedo = 0.0f;
+    // A Lambert's table target (L x cos) is already the exact unshadowed product, and its
+    // cosine sampling the exact BRDF density: no lobes for it.
+    bool lobes = m.kind.x != kMaterialLambert && m.srbf.y != 0u;
+    if (!lobes) {
+        if (target == kRisTargetSrbf) r.target = kRisTargetTable;
+        r.proposal = kRisProposalTable;
+    }
+    if (lobes && (r.target == kRisTargetSrbf || r.proposal == kRisProposalSrbf)) {
+        r.lobeFirst = envLobes + m.srbf.x + brdfLobeBin(m.srbf.y, wo) * m.srbf.z;
+        r.lobeCount = m.srbf.z;
+        for (uint k = 0u; k < r.lobeCount; ++k) {
+            SgLobeGpu b = SCENE_LOBE(r.lobeFirst + k);
+            if (b.rgbLogLum.w >= -1.0e29f) r.lobeAlbedo += exp(b.rgbLogLum.w) * sgIntegral(b.axisSharpness.w);
+        }
+    }
+    return r;
+}
+
+// The fitted rho cos lobes of the shading point's bin at wiL (local frame), as luminance.
+SRBF_FN float risLobes(SCENE_PARAM RisShading r, vec3 wiL) {
+    vec3 wr = rotateZ(wiL, -r.ms.phiO);  // into the bin's frame, where phi_o = 0
+    float sum = 0.0f;
+    for (uint k = 0u; k < r.lobeCount; ++k) {
+        SgLobeGpu b = SCENE_LOBE(r.lobeFirst + k);
+        sum += exp(b.rgbLogLum.w + b.axisSharpness.w * (dot(wr, vec3(b.axisSharpness)) - 1.0f));
+    }
+    return sum;
+}
+
+// The SRBF BRDF proposal: the bin's lobes as a mixture (each chosen in proportion to its
+// integral over the sphere, then sampled exactly), with a kBrdfDefensive cosine share; samples
+// below the horizon have no target and are dropped. Returns wi in the local frame.
+SRBF_FN vec3 risLobeSample(SCENE_PARAM RisShading r, vec3 u) {
+    if (u.x < kBrdfDefensive || !(r.lobeAlbedo > 0.0f)) return sampleCosineHemisphere(vec2(u.y, u.z));
+    float pick = (u.x - kBrdfDefensive) / (1.0f - kBrdfDefensive) * r.lobeAlbedo;
+    SgLobeGpu chosen = SCENE_LOBE(r.lobeFirst);
+    float cdf = 0.0f;
+    for (uint k = 0u; k < r.lobeCount; ++k) {
+        SgLobeGpu b = SCENE_LOBE(r.lobeFirst + k);
+        if (b.rgbLogLum.w < -1.0e29f) continue;
+        chosen = b;
+        cdf += exp(b.rgbLogLum.w) * sgIntegral(b.axisSharpness.w);
+        if (pick < cdf) break;
+    }
+    // u.y was used for the lobe choice only through u.x; u.yz sample inside the lobe.
+    return rotateZ(sgSample(vec3(chosen.axisSharpness), chosen.axisSharpness.w, vec2(u.y, u.z)), r.ms.phiO);
+}
+
+// risLobeSample's solid-angle pdf, given risLobes(wiL) and the cosine pdf at wiL.
+SRBF_FN float risLobePdf(RisShading r, float lobes, float pdfCos) {
+    if (!(r.lobeAlbedo > 0.0f)) return pdfCos;
+    return (1.0f - kBrdfDefensive) * lobes / r.lobeAlbedo + kBrdfDefensive * pdfCos;
+}
+
+// The reservoir of kMethodRis: the kept candidate, its target value, and the sum of the
+// candidates' resampling weights target / (sum over techniques of count x pdf).
+struct RisReservoir {
+    vec3 wi;
+    vec3 value;  // L at wi (true target: f cos L)
+    float target;
+    float weightSum;
+};
+
+// Offers candidate direction wi (world) to the reservoir with uniform u. `halfK` is K / 2: the
+// candidates come half from env sampling and half from BRDF sampling, so their density is
+// the mixture K/2 (pdfEnv + materialPdf) (the balance heuristic over the two techniques).
+SRBF_FN void risOffer(SCENE_PARAM RisShading r, uint envCount, float halfK, vec3 wi, float u, INOUT(RisReservoir) res) {
+    vec3 wiL = frameToLocal(r.s.ns, wi);
+    if (!(wiL.z > 0.0f) || !(dot(wi, r.s.ng) > 0.0f)) return;
+    float pdfE;
+    vec3 L = envRadiancePdf(SCENE_ARG envCount, r.compensated, wi, pdfE);
+    vec2 partsB;
+    float lobes = 0.0f;
+    float pdfB;
+    if (r.proposal == kRisProposalSrbf) {
+        lobes = risLobes(SCENE_ARG r, wiL);
+        partsB = vec2(0.0f, pdfCosineHemisphere(wiL.z));
+        pdfB = risLobePdf(r, lobes, partsB.y);
+    } else {
+        partsB = materialPdfParts(SCENE_ARG r.m, r.ms, wiL);
+        pdfB = materialPdfMix(r.m, partsB);
+        if (r.target == kRisTargetSrbf) lobes = risLobes(SCENE_ARG r, wiL);
+    }
+    float source = halfK * (pdfE + pdfB);
+    if (!(source > 0.0f)) return;
+    vec3 value = L;
+    float t;
+    if (r.target == kRisTargetTrue) {
+        value = materialEval(SCENE_ARG r.m, wiL, r.wo) * wiL.z * L;
+        t = luminance(value);
+    } else if (r.target == kRisTargetSrbf) {
+        t = luminance(L) * (lobes + kRisDefensive * r.lobeAlbedo * partsB.y);
+    } else {
+        // The table's rho cos alone: its cosine share keeps sampling safe but, as a target,
+        // would rank a sun far from the BRDF's peak far above its true weight.
+        t = luminance(L) * (partsB.x + kRisDefensive * partsB.y);
+    }
+    if (!(t > 0.0f)) return;
+    float w = t / source;
+    res.weightSum += w;
+    if (u * res.weightSum < w) {
+        res.wi = wi;
+        res.value = value;
+        res.target = t;
+    }
+}
+
+// One kMethodRis sample: `candidates` (even) directions, alternately from env and BRDF
+// sampling, one of them kept in proportion to its resampling weight, and one shadow ray for it.
+// Returns f cos L V / target x weightSum (0 if no candidate has a positive target): unbiased
+// for any target positive wherever f cos L is, with one shadow ray and one BRDF evaluation
+// (none for the true target) per sample whatever K.
+SRBF_FN vec3 risSample(SCENE_PARAM RisShading r, uint envCount, uint candidates, uint pixelIndex, uint sampleIndex,
+                       uint seed) {
+    RisReservoir res;
+    res.wi = vec3(0.0f, 0.0f, 1.0f);
+    res.value = vec3(0.0f);
+    res.target = 0.0f;
+    res.weightSum = 0.0f;
+    float halfK = 0.5f * float(candidates);
+    for (uint i = 0u; i < candidates; i += 2u) {
+        vec4 a = rand4(pixelIndex, sampleIndex, kRisFirstDimension + i, seed);
+        vec4 b = rand4(pixelIndex, sampleIndex, kRisFirstDimension + i + 1u, seed);
+        vec3 wE;
+        if (sampleEnvDirection(SCENE_ARG envCount, r.compensated, vec3(a), wE)) risOffer(SCENE_ARG r, envCount, halfK, wE, a.w, res);
+        vec3 wBL = r.proposal == kRisProposalSrbf ? risLobeSample(SCENE_ARG r, vec3(b))
+                                                   : materialSampleAt(SCENE_ARG r.m, r.ms, vec3(b));
+        vec3 wB = frameToWorld(r.s.ns, wBL);
+        risOffer(SCENE_ARG r, envCount, halfK, wB, b.w, res);
+    }
+    if (!(res.weightSum > 0.0f) || occluded(SCENE_ARG r.s, res.wi)) return vec3(0.0f);
+    vec3 value = res.value;
+    if (r.target != kRisTargetTrue) {
+        vec3 wiL = frameToLocal(r.s.ns, res.wi);
+        value *= materialEval(SCENE_ARG r.m, wiL, r.wo) * wiL.z;
+    }
+    return value * (res.weightSum / res.target);
 }
 
 // One sample of pixel `pixel`: returns radiance (rgb) for the estimators, or the AOV value.
@@ -473,9 +697,19 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
     uint method = pc.options.x;
 #endif
     uint heuristic = pc.options2.x;
+    bool compensated = (pc.options2.w & kFlagMisCompensation) != 0u;
+    bool shadows = (pc.options2.w & kFlagNoShadows) == 0u;
     vec4 u2 = rand4(pixelIndex, sampleIndex, 1u, seed);
     vec3 wo = frameToLocal(s.ns, -ray.dir);
     vec3 result = vec3(0.0f);
+    // kFlagBroadToMis (srbf's ris technique): where the material is Lambert, or the theta_o
+    // bin's fitted lobes are all broader than the minimum sharpness, the product has nothing
+    // for resampling to find that MIS does not (measured: the oracle itself is only 0.75x
+    // mis+comp's relMSE on a Lambert scene, at 6x its cost), so the point uses mis.
+    if (method == kMethodRis && (pc.options2.w & kFlagBroadToMis) != 0u &&
+        (m.kind.x == kMaterialLambert ||
+         brdfBinMaxSharpness(SCENE_ARG m, wo, pc.options2.y) < uintBitsToFloat(pc.options3.w)))
+        method = kMethodMis;
     // Each technique draws wi, and the sample adds f cos L V / pdf times its MIS weight
     // (1 when the technique is used alone). The true BRDF and the true radiance are always
     // evaluated; the pdfs only shape where samples go.
@@ -489,43 +723,49 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
     if (method == kMethodEnv || method == kMethodMis) {
         vec3 wi;
         float pdfE;
-        if (sampleEnv(SCENE_ARG envCount, vec3(jitter.z, jitter.w, u2.x), wi, pdfE)) {
+        if (sampleEnv(SCENE_ARG envCount, method == kMethodMis && compensated, vec3(jitter.z, jitter.w, u2.x), wi, pdfE)) {
             vec3 wiL = frameToLocal(s.ns, wi);
             vec3 f = materialEval(SCENE_ARG m, wiL, wo);
             if (wiL.z > 0.0f && dot(wi, s.ng) > 0.0f && (f.x > 0.0f || f.y > 0.0f || f.z > 0.0f) &&
-                !occluded(SCENE_ARG s, wi)) {
+                (!shadows || !occluded(SCENE_ARG s, wi))) {
                 float weight = method == kMethodMis ? misWeight(heuristic, pdfE, materialPdf(SCENE_ARG m, wiL, wo)) : 1.0f;
                 result += weight * f * wiL.z * envRadiance(SCENE_ARG envCount, wi) / pdfE;
             }
         }
     }
+    if (method == kMethodRis && wo.z > 0.0f) {
+        RisShading r = risShading(SCENE_ARG s, m, wo, pc.options3.y & 0xffu, pc.options3.y >> 8u, pc.options2.y,
+                                  compensated);
+        result = risSample(SCENE_ARG r, envCount, pc.options3.x, pixelIndex, sampleIndex, seed);
+    }
 #if SRBF_PRODUCTS
     if (method == kMethodSrbf) {
+        float srbfEnvShare = uintBitsToFloat(pc.options3.z);
         // Technique A: the product lobes (with an env share); technique B: BRDF sampling
         // (which keeps a cosine share); one sample each, combined by MIS (eq. 15).
         if (productsMaterial != s.material) {
             // Only BRDF lobes sharper than the env's own structure make products worth sampling
-            // (kSrbfMinBrdfSharpness); otherwise the set stays empty and A is env sampling.
-            bool sharp = brdfBinMaxSharpness(SCENE_ARG m, wo, pc.options2.y) >= kSrbfMinBrdfSharpness;
+            // (RenderPush.options3.w); otherwise the set stays empty and A is env sampling.
+            bool sharp = brdfBinMaxSharpness(SCENE_ARG m, wo, pc.options2.y) >= uintBitsToFloat(pc.options3.w);
             products = buildProductsCulled(SCENE_ARG m, s.ns, wo, pc.options2.y, sharp ? pc.options2.z : 0u,
-                                           pc.options2.w != 0u);
+                                           (pc.options2.w & kFlagEnvLobesSorted) != 0u);
             productsMaterial = s.material;
         }
         vec4 u3 = rand4(pixelIndex, sampleIndex, 2u, seed);
-        // Technique A draws from the product lobes, or (share kSrbfEnvShare, or always when no
+        // Technique A draws from the product lobes, or (share srbfEnvShare, or always when no
         // product survives) from the env maps' texel distribution; its pdf is the mixture's.
-        float envShare = products.count > 0u ? kSrbfEnvShare : 1.0f;
+        float envShare = products.count > 0u ? srbfEnvShare : 1.0f;
         vec3 wi;
         bool sampled = true;
         bool fromEnv = u3.w < envShare;
         if (fromEnv) {
-            sampled = sampleEnvDirection(SCENE_ARG envCount, vec3(jitter.z, jitter.w, u2.x), wi);
+            sampled = sampleEnvDirection(SCENE_ARG envCount, false, vec3(jitter.z, jitter.w, u2.x), wi);
         } else {
             wi = sampleProducts(products, vec3(jitter.z, jitter.w, u2.x));
         }
         // One pdfEnv for both (sampleEnv would evaluate it once more); an env sample where it
         // is 0 is dropped, as sampleEnv drops it.
-        float pdfEnvA = pdfEnv(SCENE_ARG envCount, wi);
+        float pdfEnvA = pdfEnv(SCENE_ARG envCount, false, wi);
         if (fromEnv && !(pdfEnvA > 0.0f)) sampled = false;
         float pdfA = sampled ? envShare * pdfEnvA + (1.0f - envShare) * pdfProducts(products, wi) : 0.0f;
         if (pdfA > 0.0f) {
@@ -541,8 +781,8 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
         vec3 wb = frameToWorld(s.ns, wbL);
         float pdfB = materialPdf(SCENE_ARG m, wbL, wo);
         if (pdfB > 0.0f && dot(wb, s.ng) > 0.0f && !occluded(SCENE_ARG s, wb)) {
-            float envShareB = products.count > 0u ? kSrbfEnvShare : 1.0f;
-            float pdfAB = envShareB * pdfEnv(SCENE_ARG envCount, wb) + (1.0f - envShareB) * pdfProducts(products, wb);
+            float envShareB = products.count > 0u ? srbfEnvShare : 1.0f;
+            float pdfAB = envShareB * pdfEnv(SCENE_ARG envCount, false, wb) + (1.0f - envShareB) * pdfProducts(products, wb);
             float weight = misWeight(heuristic, pdfB, pdfAB);
             result += weight * materialEval(SCENE_ARG m, wbL, wo) * wbL.z * envRadiance(SCENE_ARG envCount, wb) / pdfB;
         }
@@ -552,8 +792,8 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
         vec3 wiL = materialSample(SCENE_ARG m, wo, vec3(u2.y, u2.z, u2.w));
         vec3 wi = frameToWorld(s.ns, wiL);
         float pdfB = materialPdf(SCENE_ARG m, wiL, wo);
-        if (pdfB > 0.0f && dot(wi, s.ng) > 0.0f && !occluded(SCENE_ARG s, wi)) {
-            float weight = method == kMethodMis ? misWeight(heuristic, pdfB, pdfEnv(SCENE_ARG envCount, wi)) : 1.0f;
+        if (pdfB > 0.0f && dot(wi, s.ng) > 0.0f && (!shadows || !occluded(SCENE_ARG s, wi))) {
+            float weight = method == kMethodMis ? misWeight(heuristic, pdfB, pdfEnv(SCENE_ARG envCount, compensated, wi)) : 1.0f;
             result += weight * materialEval(SCENE_ARG m, wiL, wo) * wiL.z * envRadiance(SCENE_ARG envCount, wi) / pdfB;
         }
     }

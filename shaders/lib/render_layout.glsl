@@ -12,11 +12,39 @@ const uint kMethodCosine = 0u;  // cosine-weighted hemisphere
 const uint kMethodEnv = 1u;     // environment-map importance sampling
 const uint kMethodBrdf = 2u;    // BRDF importance sampling
 const uint kMethodMis = 3u;     // env + BRDF, one sample each, multiple importance sampling
-const uint kMethodSrbf = 4u;    // the paper's: SRBF product lobes (eq. 10, 16) + BRDF sampling, MIS (eq. 15)
+const uint kMethodSrbf = 4u;    // SRBF: kSrbfRis, or the paper's product lobes (eq. 10, 16) + BRDF, MIS (eq. 15)
+const uint kMethodRis = 5u;     // resampled product: K env + BRDF candidates, one kept by a target, one shadow ray
+const uint kMethodOracle = 6u;  // benchmark only (host side): kMethodRis, true target, kOracleCandidates
+
+// Targets of kMethodRis (RenderPush.options3.y & 0xff): what the candidates are resampled by. Any target
+// that is positive wherever the integrand is keeps the estimator unbiased; the closer to the
+// integrand, the lower the variance.
+const uint kRisTargetTable = 0u;  // lum(L) x the tabulated rho cos density (+ kRisDefensive cosine)
+const uint kRisTargetSrbf = 1u;   // lum(L) x the fitted SRBF rho cos lobes (+ kRisDefensive lobe albedo x cosine)
+const uint kRisTargetTrue = 2u;   // lum(L f cos): the integrand without visibility (kMethodOracle)
+// Proposals of kMethodRis for its BRDF half of the candidates (RenderPush.options3.y >> 8; the
+// other half: env sampling).
+const uint kRisProposalTable = 0u;  // materialSample: the tabulated rho cos (+ cosine share)
+const uint kRisProposalSrbf = 1u;   // the fitted SRBF rho cos lobes as a mixture (+ cosine share)
+// The table and SRBF targets add this share of a cosine density so that they are positive on the
+// whole hemisphere, wherever the BRDF could be (the table's cells and the sharp lobes can be 0).
+const float kRisDefensive = 0.01f;
+// Random dimensions: 0..2 belong to the camera, env/BRDF and srbf samples; candidate i of
+// kMethodRis draws from dimension kRisFirstDimension + i.
+const uint kRisFirstDimension = 3u;
+const uint kMaxRisCandidates = 4096u;
+const uint kRisDefaultCandidates = 4u;
+// kMethodOracle: as K grows, RIS with the true target samples exactly in proportion to the
+// unshadowed integrand; this many candidates put it close to that limit.
+const uint kOracleCandidates = 64u;
+// kMethodSrbf's techniques (host side: RenderOptions::srbfTechnique).
+const uint kSrbfProducts = 0u;  // the paper's: sample the kept product lobes (eq. 16) + BRDF, MIS
+const uint kSrbfRis = 1u;       // kMethodRis with the fitted lobes as its BRDF proposal (RenderOptions)
 
 // SRBF product sampling keeps at most this many of the M x N product lobes (the strongest).
 const uint kMaxKeptProducts = 16u;
-// ... and mixes in this share of env-map sampling: a fit by eq. 7 spends its lobes where the
+// ... and by default (RenderOptions::srbfEnvShare, --srbf-env-share) mixes in this share of
+// env-map sampling: a fit by eq. 7 spends its lobes where the
 // squared error is, on a sun, and leaves broad sky light unmodelled; the texel distribution
 // covers it. The fitted env lobes are a much worse density for L than its texels (grace.hdr,
 // M = 97: relative variance of L / p over the sphere 8.1 with the lobes alone, 0.23 mixed
@@ -26,13 +54,19 @@ const uint kMaxKeptProducts = 16u;
 // 0.0019 / 0.0018 and pedestrian_overpass (0.5) 0.0041 / (0.75) 0.0035 / (0.9) 0.0036;
 // mis 0.0020 and 0.0037.
 const float kSrbfEnvShare = 0.75f;
-// A theta_o bin whose BRDF lobes are all broader than this forms no products (technique A is
+// The default of RenderOptions::srbfMinBrdfSharpness (--srbf-min-sharpness): a theta_o bin
+// whose BRDF lobes are all broader than this forms no products (technique A is
 // then env-map sampling alone): the products of such lobes with the env lobes are the env lobes
 // again, a worse density for the light than the texels, while BRDF sampling already covers
 // the cosine. A Lambert fit has lambda ~ 1.9 (and a weak ~ 11); Garnet Red 2.9 to 2594.
 // Measured on the Lambert floor (relMSE share of the image, grace / pedestrian_overpass):
 // with products 0.0143 / 0.0077, without 0.0091 / 0.0058 (mis 0.0091 / 0.0058).
 const float kSrbfMinBrdfSharpness = 20.0f;
+// RenderPush.options2.w bits.
+const uint kFlagEnvLobesSorted = 1u;    // env lobes in decreasing sgLogIntegralBound (buildProductsCulled)
+const uint kFlagMisCompensation = 2u;   // mis and ris: env sampling from the MIS-compensated distributions
+const uint kFlagNoShadows = 4u;         // env, brdf, mis: no shadow rays (the unshadowed image, for the benchmark)
+const uint kFlagBroadToMis = 8u;        // ris: mis where the BRDF is broad (renderSample; srbf's ris technique)
 const uint kHeuristicBalance = 0u;
 const uint kHeuristicPower = 1u;
 const uint kAovNone = 0u;
@@ -62,8 +96,9 @@ struct RenderPush {
     vec4 forward;
     uvec4 image;     // width, height, first sample index of this pass, samples in this pass
     uvec4 options;   // method, aov, seed, number of environment maps
-    uvec4 options2;  // MIS heuristic, number of env lobes, product lobes kept (n), 1 if the env lobes
-                     // are in decreasing sgLogIntegralBound (buildProductsCulled)
+    uvec4 options2;  // MIS heuristic, number of env lobes, product lobes kept (n), kFlag* bits
+    uvec4 options3;  // kMethodRis: candidates K (even), kRisTarget* | kRisProposal* << 8; kMethodSrbf: the float bits of
+                     // its env share and of its minimum BRDF sharpness
 };
 
 struct MaterialGpu {
@@ -91,6 +126,8 @@ struct EnvMapGpu {
     uvec4 extent;    // first texel, width, height, offset of its distribution in the distribution array
     vec4 scale;      // x: radiance scale; y: probability of choosing this map when sampling,
                      // z, w: its interval [z, w) of the map-choice CDF (zero width: never sampled)
+    uvec4 sampling;  // x: offset of its MIS-compensated distribution (envDistOffset); the map-choice
+                     // probabilities are the same for both distributions
 };
 
 struct TriangleAttr {

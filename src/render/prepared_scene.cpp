@@ -15,9 +15,9 @@
 
 namespace srbf::render {
 
-static_assert(sizeof(RenderPush) == 112, "RenderPush must match the GLSL push-constant block");
+static_assert(sizeof(RenderPush) == 128, "RenderPush must match the GLSL push-constant block");
 static_assert(sizeof(MaterialGpu) == 64, "MaterialGpu must match std430");
-static_assert(sizeof(EnvMapGpu) == 80, "EnvMapGpu must match std430");
+static_assert(sizeof(EnvMapGpu) == 96, "EnvMapGpu must match std430");
 static_assert(sizeof(TriangleAttr) == 48, "TriangleAttr must match std430");
 
 PreparedScene prepareScene(const scene::Scene& scene) {
@@ -90,6 +90,23 @@ PreparedScene prepareScene(const scene::Scene& scene) {
                 power += w;
             }
         appendDistribution2D(weights, std::uint32_t(img.width), std::uint32_t(img.height), p.dist);
+        // The MIS-compensated distribution: luminance minus its mean over the sphere, clamped at
+        // 0 (a map with nothing above its mean, a constant one, keeps the full distribution).
+        const double mean = power / (4.0 * kPi);
+        double compensatedSum = 0.0;
+        for (int y = 0; y < img.height; ++y) {
+            const double solidAngle = double(latlongTexelSolidAngle(y, img.width, img.height));
+            for (int x = 0; x < img.width; ++x) {
+                double& w = weights[std::size_t(y) * std::size_t(img.width) + std::size_t(x)];
+                w = std::max(0.0, w / solidAngle - mean) * solidAngle;
+                compensatedSum += w;
+            }
+        }
+        g.sampling = glm::uvec4(g.extent.w, 0u, 0u, 0u);
+        if (compensatedSum > 0.0) {
+            g.sampling.x = std::uint32_t(p.dist.size());
+            appendDistribution2D(weights, std::uint32_t(img.width), std::uint32_t(img.height), p.dist);
+        }
         g.scale.y = float(power * double(std::abs(e.scale)));  // normalised below
         p.envmaps.push_back(g);
     }
@@ -130,7 +147,23 @@ RenderPush makeRenderPush(const PreparedScene& scene, const RenderOptions& optio
     pc.image = glm::uvec4(std::uint32_t(camera.width), std::uint32_t(camera.height), firstSample, samples);
     pc.options = glm::uvec4(options.method, options.aov, options.seed, std::uint32_t(scene.envmaps.size()));
     pc.options2 = glm::uvec4(options.heuristic, scene.envLobeCount, std::min(options.keepProducts, kMaxKeptProducts),
-                             scene.envLobesSorted ? 1u : 0u);
+                             (scene.envLobesSorted ? kFlagEnvLobesSorted : 0u) |
+                                 (options.noShadows ? kFlagNoShadows : 0u));
+    std::uint32_t risTarget = options.risTarget, proposal = kRisProposalTable, candidates = options.risCandidates;
+    if (options.method == kMethodOracle) {
+        pc.options.x = kMethodRis;
+        risTarget = kRisTargetTrue;
+        candidates = options.oracleCandidates;
+    } else if (options.method == kMethodSrbf && options.srbfTechnique == kSrbfRis) {
+        pc.options.x = kMethodRis;
+        risTarget = options.srbfTarget;
+        proposal = options.srbfProposal;
+    }
+    const bool srbfRis = options.method == kMethodSrbf && options.srbfTechnique == kSrbfRis;
+    if (srbfRis ? options.srbfCompensation : options.misCompensation) pc.options2.w |= kFlagMisCompensation;
+    if (srbfRis && options.srbfBroadToMis) pc.options2.w |= kFlagBroadToMis;
+    pc.options3 = glm::uvec4(candidates, risTarget | proposal << 8u, glm::floatBitsToUint(options.srbfEnvShare),
+                             glm::floatBitsToUint(options.srbfMinBrdfSharpness));
     return pc;
 }
 

@@ -38,7 +38,9 @@ std::uint32_t methodFromName(const std::string& name) {
     if (name == "brdf") return kMethodBrdf;
     if (name == "mis") return kMethodMis;
     if (name == "srbf") return kMethodSrbf;
-    throw std::invalid_argument("--method " + name + ": unknown method (known: cosine, env, brdf, mis, srbf)");
+    if (name == "ris") return kMethodRis;
+    if (name == "oracle") return kMethodOracle;
+    throw std::invalid_argument("--method " + name + ": unknown method (known: cosine, env, brdf, mis, ris, srbf, oracle)");
 }
 
 std::uint32_t heuristicFromName(const std::string& name) {
@@ -98,11 +100,16 @@ double Renderer::renderPass(gpu::Buffer& accum, const RenderOptions& options, st
     if (samples == 0) throw std::invalid_argument("a render pass needs at least 1 sample");
     if (options.method == kMethodSrbf && options.aov == kAovNone && scene_.envLobeCount == 0)
         throw std::invalid_argument("--method srbf needs fitted SRBF lobes (setSrbfLobes)");
+    for (std::uint32_t k : {options.risCandidates, options.oracleCandidates})
+        if (k < 2 || k % 2 != 0 || k > kMaxRisCandidates)
+            throw std::invalid_argument("RIS candidates must be even, 2 to " + std::to_string(kMaxRisCandidates) + " (got " +
+                                        std::to_string(k) + ")");
     if (accum.size() != std::size_t(cam.width) * std::size_t(cam.height) * sizeof(glm::vec4))
         throw std::invalid_argument("renderPass: the accumulation buffer does not match the camera's size");
     const gpu::Buffer* buffers[] = {&nodes_, &tris_, &attrs_, &materials_, &envTexels_, &envmaps_, &accum, &dist_, &brdfTexels_, &lobes_};
     const RenderPush pc = makeRenderPush(scene_, options, firstSample, samples);
-    gpu::Kernel& kernel = options.method == kMethodSrbf && options.aov == kAovNone ? srbfKernel_ : kernel_;
+    const bool products = options.method == kMethodSrbf && options.srbfTechnique == kSrbfProducts && options.aov == kAovNone;
+    gpu::Kernel& kernel = products ? srbfKernel_ : kernel_;
     return kernel.run(buffers, gpu::groupsFor(std::uint64_t(cam.width), kRenderGroupSize),
                       gpu::groupsFor(std::uint64_t(cam.height), kRenderGroupSize), 1, &pc, sizeof(pc));
 }

@@ -17,7 +17,7 @@ struct RenderStats {
     std::uint64_t droppedSamples = 0;  // non-finite samples replaced by 0
 };
 
-// Names for the command line: methods "cosine", "env", "brdf", "mis", "srbf"; AOVs "normal", "depth",
+// Names for the command line: methods "cosine", "env", "brdf", "mis", "ris", "srbf", "oracle"; AOVs "normal", "depth",
 // "primitive"; heuristics "balance", "power". Throw on others.
 std::uint32_t methodFromName(const std::string& name);
 std::uint32_t aovFromName(const std::string& name);
@@ -45,7 +45,7 @@ private:
     const PreparedScene& scene_;
     gpu::Buffer nodes_, tris_, attrs_, materials_, envTexels_, envmaps_, dist_, brdfTexels_, lobes_;
     gpu::Kernel kernel_;      // every method but srbf, AOVs
-    gpu::Kernel srbfKernel_;  // --method srbf
+    gpu::Kernel srbfKernel_;  // --method srbf with the paper's product lobes
 };
 
 }  // namespace srbf::render
