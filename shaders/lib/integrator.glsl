@@ -494,9 +494,9 @@ struct RisShading {
     bool compensated;  // env candidates from the MIS-compensated distributions
     uint target;       // kRisTarget*
     uint proposal;     // kRisProposal*: the BRDF half of the candidates
-    uint lobeFirst;    // kRisTargetSrbf: first lobe of the theta_o bin of wo, lobe count
+    uint lobeFirst;    // SRBF target or proposal: first lobe of the theta_o bin of wo, lobe count
     uint lobeCount;
-    float lobeAlbedo;  // kRisTargetSrbf: the bin's lobes integrated over the sphere (luminance)
+    float lobeAlbedo;  // SRBF target or proposal: the bin's lobes integrated over the sphere (luminance)
 };
 
 SRBF_FN RisShading risShading(SCENE_PARAM SurfacePoint s, MaterialGpu m, vec3 wo, uint target, uint proposal,
@@ -556,7 +556,6 @@ SRBF_FN vec3 risLobeSample(SCENE_PARAM RisShading r, vec3 u) {
         cdf += exp(b.rgbLogLum.w) * sgIntegral(b.axisSharpness.w);
         if (pick < cdf) break;
     }
-    // u.y was used for the lobe choice only through u.x; u.yz sample inside the lobe.
     return rotateZ(sgSample(vec3(chosen.axisSharpness), chosen.axisSharpness.w, vec2(u.y, u.z)), r.ms.phiO);
 }
 
@@ -576,8 +575,8 @@ struct RisReservoir {
 };
 
 // Offers candidate direction wi (world) to the reservoir with uniform u. `halfK` is K / 2: the
-// candidates come half from env sampling and half from BRDF sampling, so their density is
-// the mixture K/2 (pdfEnv + materialPdf) (the balance heuristic over the two techniques).
+// candidates come half from env sampling and half from the BRDF proposal, so their density is
+// K/2 (pdf_env + pdf_proposal) (the balance heuristic over the two techniques).
 SRBF_FN void risOffer(SCENE_PARAM RisShading r, uint envCount, float halfK, vec3 wi, float u, INOUT(RisReservoir) res) {
     vec3 wiL = frameToLocal(r.s.ns, wi);
     if (!(wiL.z > 0.0f) || !(dot(wi, r.s.ng) > 0.0f)) return;
@@ -622,8 +621,8 @@ SRBF_FN void risOffer(SCENE_PARAM RisShading r, uint envCount, float halfK, vec3
 // One kMethodRis sample: `candidates` (even) directions, alternately from env and BRDF
 // sampling, one of them kept in proportion to its resampling weight, and one shadow ray for it.
 // Returns f cos L V / target x weightSum (0 if no candidate has a positive target): unbiased
-// for any target positive wherever f cos L is, with one shadow ray and one BRDF evaluation
-// (none for the true target) per sample whatever K.
+// for any target positive wherever f cos L is. One shadow ray per sample whatever K, and one
+// BRDF evaluation for the kept candidate (the true target evaluates one per candidate instead).
 SRBF_FN vec3 risSample(SCENE_PARAM RisShading r, uint envCount, uint candidates, uint pixelIndex, uint sampleIndex,
                        uint seed) {
     RisReservoir res;
@@ -703,9 +702,9 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
     vec3 wo = frameToLocal(s.ns, -ray.dir);
     vec3 result = vec3(0.0f);
     // kFlagBroadToMis (srbf's ris technique): where the material is Lambert, or the theta_o
-    // bin's fitted lobes are all broader than the minimum sharpness, the product has nothing
-    // for resampling to find that MIS does not (measured: the oracle itself is only 0.75x
-    // mis+comp's relMSE on a Lambert scene, at 6x its cost), so the point uses mis.
+    // bin's fitted lobes are all broader than the minimum sharpness, the product has little for
+    // resampling to find that MIS does not (on a Lambert scene even the oracle is close to
+    // compensated mis, at several times its cost; README), so the point uses mis.
     if (method == kMethodRis && (pc.options2.w & kFlagBroadToMis) != 0u &&
         (m.kind.x == kMaterialLambert ||
          brdfBinMaxSharpness(SCENE_ARG m, wo, pc.options2.y) < uintBitsToFloat(pc.options3.w)))

@@ -149,17 +149,18 @@ RenderPush makeRenderPush(const PreparedScene& scene, const RenderOptions& optio
     pc.options2 = glm::uvec4(options.heuristic, scene.envLobeCount, std::min(options.keepProducts, kMaxKeptProducts),
                              (scene.envLobesSorted ? kFlagEnvLobesSorted : 0u) |
                                  (options.noShadows ? kFlagNoShadows : 0u));
+    // The oracle and srbf's ris technique are kMethodRis in the kernel, with their own settings.
+    const bool srbfRis = options.method == kMethodSrbf && options.srbfTechnique == kSrbfRis;
     std::uint32_t risTarget = options.risTarget, proposal = kRisProposalTable, candidates = options.risCandidates;
     if (options.method == kMethodOracle) {
         pc.options.x = kMethodRis;
         risTarget = kRisTargetTrue;
         candidates = options.oracleCandidates;
-    } else if (options.method == kMethodSrbf && options.srbfTechnique == kSrbfRis) {
+    } else if (srbfRis) {
         pc.options.x = kMethodRis;
         risTarget = options.srbfTarget;
         proposal = options.srbfProposal;
     }
-    const bool srbfRis = options.method == kMethodSrbf && options.srbfTechnique == kSrbfRis;
     if (srbfRis ? options.srbfCompensation : options.misCompensation) pc.options2.w |= kFlagMisCompensation;
     if (srbfRis && options.srbfBroadToMis) pc.options2.w |= kFlagBroadToMis;
     pc.options3 = glm::uvec4(candidates, risTarget | proposal << 8u, glm::floatBitsToUint(options.srbfEnvShare),
