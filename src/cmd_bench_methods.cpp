@@ -31,7 +31,8 @@ namespace srbf::cli {
 namespace {
 
 // A method as the benchmark names it: a --method name or one of the variants below, then
-// optionally "+comp" or "+nocomp" (MIS compensation on or off; srbf has it on by default) and
+// optionally "+comp" or "+nocomp" (MIS compensation for all env samples or none; srbf's
+// default is a share, --srbf-compensation) and
 // ":K" (the candidates of ris, srbf and oracle).
 struct Variant {
     std::string name;
@@ -78,7 +79,10 @@ Variant makeVariant(const std::string& spec, const render::RenderOptions& base) 
                                         std::to_string(kMaxRisCandidates));
         (v.options.method == kMethodOracle ? v.options.oracleCandidates : v.options.risCandidates) = std::uint32_t(candidates);
     }
-    if (compensated) v.options.misCompensation = v.options.srbfCompensation = *compensated;
+    if (compensated) {
+        v.options.misCompensation = *compensated;
+        v.options.srbfCompensation = *compensated ? 1.0f : 0.0f;
+    }
     v.baseline = name == "mis" || name == "mis-balance";
     return v;
 }

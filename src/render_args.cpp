@@ -48,9 +48,10 @@ void addRenderArgs(CLI::App* cmd, RenderArgs& args, bool withMethod) {
         ->capture_default_str()
         ->check(CLI::IsMember({"table", "srbf"}));
     cmd->add_option("--srbf-compensation", args.srbfCompensation,
-                    "srbf (ris technique): env candidates from the MIS-compensated distribution (on) or the full one")
+                    "srbf (ris technique): share of the env candidates drawn from the MIS-compensated distributions "
+                    "(the rest from the full ones); > 0 also compensates mis at broad points")
         ->capture_default_str()
-        ->check(CLI::IsMember({"on", "off"}));
+        ->check(CLI::Range(0.0f, 1.0f));
     cmd->add_option("--srbf-broad", args.srbfBroad,
                     "srbf (ris technique): at Lambert points and where the bin's lobes are all broader than "
                     "--srbf-min-sharpness, use mis (with --srbf-compensation) or resample as elsewhere (ris)")
@@ -100,7 +101,7 @@ render::RenderOptions renderOptions(const RenderArgs& args) {
     options.risTarget = target(args.risTarget);
     options.srbfTarget = target(args.srbfTarget);
     options.srbfProposal = args.srbfProposal == "table" ? kRisProposalTable : kRisProposalSrbf;
-    options.srbfCompensation = args.srbfCompensation == "on";
+    options.srbfCompensation = args.srbfCompensation;
     options.srbfBroadToMis = args.srbfBroad == "mis";
     options.oracleCandidates = args.oracleCandidates;
     if (args.candidates % 2 != 0 || args.oracleCandidates % 2 != 0)

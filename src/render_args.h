@@ -13,9 +13,9 @@ namespace srbf::cli {
 
 struct RenderArgs {
     std::string scene, method = "mis", heuristic = "power", aov, device, cache;
-    std::string srbfTechnique = "ris", risTarget = "true", srbfTarget = "true", srbfProposal = "srbf", srbfCompensation = "on", srbfBroad = "mis";
+    std::string srbfTechnique = "ris", risTarget = "true", srbfTarget = "true", srbfProposal = "srbf", srbfBroad = "mis";
     std::uint32_t seed = 0, keep = 8, candidates = kRisDefaultCandidates, oracleCandidates = kOracleCandidates;
-    float srbfEnvShare = kSrbfEnvShare, srbfMinSharpness = kSrbfMinBrdfSharpness;
+    float srbfEnvShare = kSrbfEnvShare, srbfMinSharpness = kSrbfMinBrdfSharpness, srbfCompensation = kSrbfCompensation;
     bool validate = false, noCache = false, misCompensation = false;
     render::SrbfFitSettings fit;
 };

@@ -122,10 +122,11 @@ SRBF_FN float pdfEnv(SCENE_PARAM uint count, bool compensated, vec3 w) {
     return pdf;
 }
 
-// envRadiance and pdfEnv of one direction, sharing each map's lookup (the RIS candidates need both).
-SRBF_FN vec3 envRadiancePdf(SCENE_PARAM uint count, bool compensated, vec3 w, OUT(float) pdf) {
+// envRadiance and pdfEnv of one direction, sharing each map's lookup (the RIS candidates need
+// both): pdfs.x is the full distributions' pdf, pdfs.y the compensated ones'.
+SRBF_FN vec3 envRadiancePdfs(SCENE_PARAM uint count, vec3 w, OUT(vec2) pdfs) {
     vec3 radiance = vec3(0.0f);
-    pdf = 0.0f;
+    pdfs = vec2(0.0f);
     for (uint m = 0u; m < count; ++m) {
         EnvMapGpu e = SCENE_ENVMAP(m);
         vec3 d = envToMap(e, w);
@@ -134,10 +135,11 @@ SRBF_FN vec3 envRadiancePdf(SCENE_PARAM uint count, bool compensated, vec3 w, OU
         uint y = min(uint(uv.y * float(e.extent.z)), e.extent.z - 1u);
         radiance += e.scale.x * vec3(SCENE_ENV_TEXEL(e.extent.x + y * e.extent.y + x));
         float sinTheta = sqrt(d.x * d.x + d.z * d.z);
-        if (e.scale.y > 0.0f && sinTheta > 0.0f)
-            pdf += e.scale.y *
-                   latlongPdfToSolidAngle(
-                       distPdfCell(SCENE_DIST envDistOffset(e, compensated), e.extent.y, e.extent.z, x, y), sinTheta);
+        if (e.scale.y > 0.0f && sinTheta > 0.0f) {
+            vec2 pdfUv = vec2(distPdfCell(SCENE_DIST e.extent.w, e.extent.y, e.extent.z, x, y),
+                              distPdfCell(SCENE_DIST e.sampling.x, e.extent.y, e.extent.z, x, y));
+            pdfs += e.scale.y * pdfUv / (2.0f * kPi * kPi * sinTheta);
+        }
     }
     return radiance;
 }
@@ -156,6 +158,35 @@ SRBF_FN bool sampleEnvDirection(SCENE_PARAM uint count, bool compensated, vec3 u
         }
     }
     return false;
+}
+
+// sampleEnvDirection (from the compensated distributions or the full ones) with the radiance
+// and both pdfs there (envRadiancePdfs). With one map they are read off the sampled cell,
+// without a second lookup (the same values but where a direction on a cell edge rounds into
+// the neighbour, a set of measure zero).
+SRBF_FN bool sampleEnvRadiance(SCENE_PARAM uint count, bool compensated, vec3 u, OUT(vec3) wi, OUT(vec3) L,
+                               OUT(vec2) pdfs) {
+    if (count != 1u) {
+        bool ok = sampleEnvDirection(SCENE_ARG count, compensated, u, wi);
+        L = envRadiancePdfs(SCENE_ARG count, wi, pdfs);
+        return ok;
+    }
+    EnvMapGpu e = SCENE_ENVMAP(0u);
+    wi = vec3(0.0f, 1.0f, 0.0f);
+    L = vec3(0.0f);
+    pdfs = vec2(0.0f);
+    if (!(e.scale.y > 0.0f)) return false;
+    float pdfUv;
+    vec2 uv = distSample(SCENE_DIST envDistOffset(e, compensated), e.extent.y, e.extent.z, vec2(u.y, u.z), pdfUv);
+    wi = envFromMap(e, latlongToDirection(uv));
+    uint x = min(uint(uv.x * float(e.extent.y)), e.extent.y - 1u);
+    uint y = min(uint(uv.y * float(e.extent.z)), e.extent.z - 1u);
+    L = e.scale.x * vec3(SCENE_ENV_TEXEL(e.extent.x + y * e.extent.y + x));
+    float other = distPdfCell(SCENE_DIST envDistOffset(e, !compensated), e.extent.y, e.extent.z, x, y);
+    float sinTheta = sin(kPi * uv.y);
+    if (sinTheta > 0.0f)
+        pdfs = e.scale.y * (compensated ? vec2(other, pdfUv) : vec2(pdfUv, other)) / (2.0f * kPi * kPi * sinTheta);
+    return true;
 }
 
 // sampleEnvDirection with its pdf (pdfEnv). Returns false when no map can be sampled (all
@@ -491,7 +522,7 @@ struct RisShading {
     MaterialGpu m;
     vec3 wo;           // local frame
     MaterialSampling ms;
-    bool compensated;  // env candidates from the MIS-compensated distributions
+    uint envCompensated;  // of the K/2 env candidates, how many come from the compensated distributions
     uint target;       // kRisTarget*
     uint proposal;     // kRisProposal*: the BRDF half of the candidates
     uint lobeFirst;    // SRBF target or proposal: first lobe of the theta_o bin of wo, lobe count
@@ -500,9 +531,9 @@ struct RisShading {
 };
 
 SRBF_FN RisShading risShading(SCENE_PARAM SurfacePoint s, MaterialGpu m, vec3 wo, uint target, uint proposal,
-                              uint envLobes, bool compensated) {
+                              uint envLobes, uint envCompensated) {
     RisShading r;
-    r.compensated = compensated;
+    r.envCompensated = envCompensated;
     r.proposal = proposal;
     r.s = s;
     r.m = m;
@@ -574,14 +605,14 @@ struct RisReservoir {
     float weightSum;
 };
 
-// Offers candidate direction wi (world) to the reservoir with uniform u. `halfK` is K / 2: the
-// candidates come half from env sampling and half from the BRDF proposal, so their density is
-// K/2 (pdf_env + pdf_proposal) (the balance heuristic over the two techniques).
-SRBF_FN void risOffer(SCENE_PARAM RisShading r, uint envCount, float halfK, vec3 wi, float u, INOUT(RisReservoir) res) {
+// Offers candidate direction wi (world), with the env radiance L and the env pdfs there (full,
+// compensated), to the reservoir with uniform u. `counts` are the numbers of candidates from
+// the full env distributions, the compensated ones and the BRDF proposal, so that the
+// candidates' density is their count-weighted sum (the balance heuristic over the techniques).
+SRBF_FN void risOffer(SCENE_PARAM RisShading r, vec3 counts, vec3 wi, vec3 L, vec2 pdfE, float u,
+                      INOUT(RisReservoir) res) {
     vec3 wiL = frameToLocal(r.s.ns, wi);
     if (!(wiL.z > 0.0f) || !(dot(wi, r.s.ng) > 0.0f)) return;
-    float pdfE;
-    vec3 L = envRadiancePdf(SCENE_ARG envCount, r.compensated, wi, pdfE);
     vec2 partsB;
     float lobes = 0.0f;
     float pdfB;
@@ -594,7 +625,7 @@ SRBF_FN void risOffer(SCENE_PARAM RisShading r, uint envCount, float halfK, vec3
         pdfB = materialPdfMix(r.m, partsB);
         if (r.target == kRisTargetSrbf) lobes = risLobes(SCENE_ARG r, wiL);
     }
-    float source = halfK * (pdfE + pdfB);
+    float source = counts.x * pdfE.x + counts.y * pdfE.y + counts.z * pdfB;
     if (!(source > 0.0f)) return;
     vec3 value = L;
     float t;
@@ -630,16 +661,22 @@ SRBF_FN vec3 risSample(SCENE_PARAM RisShading r, uint envCount, uint candidates,
     res.value = vec3(0.0f);
     res.target = 0.0f;
     res.weightSum = 0.0f;
-    float halfK = 0.5f * float(candidates);
+    uint halfK = candidates / 2u;
+    uint compensated = min(r.envCompensated, halfK);
+    vec3 counts = vec3(float(halfK - compensated), float(compensated), float(halfK));
     for (uint i = 0u; i < candidates; i += 2u) {
         vec4 a = rand4(pixelIndex, sampleIndex, kRisFirstDimension + i, seed);
         vec4 b = rand4(pixelIndex, sampleIndex, kRisFirstDimension + i + 1u, seed);
         vec3 wE;
-        if (sampleEnvDirection(SCENE_ARG envCount, r.compensated, vec3(a), wE)) risOffer(SCENE_ARG r, envCount, halfK, wE, a.w, res);
+        vec3 L;
+        vec2 pdfE;
+        if (sampleEnvRadiance(SCENE_ARG envCount, i / 2u < compensated, vec3(a), wE, L, pdfE))
+            risOffer(SCENE_ARG r, counts, wE, L, pdfE, a.w, res);
         vec3 wBL = r.proposal == kRisProposalSrbf ? risLobeSample(SCENE_ARG r, vec3(b))
                                                    : materialSampleAt(SCENE_ARG r.m, r.ms, vec3(b));
         vec3 wB = frameToWorld(r.s.ns, wBL);
-        risOffer(SCENE_ARG r, envCount, halfK, wB, b.w, res);
+        L = envRadiancePdfs(SCENE_ARG envCount, wB, pdfE);
+        risOffer(SCENE_ARG r, counts, wB, L, pdfE, b.w, res);
     }
     if (!(res.weightSum > 0.0f) || occluded(SCENE_ARG r.s, res.wi)) return vec3(0.0f);
     vec3 value = res.value;
@@ -734,8 +771,8 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
     }
     if (method == kMethodRis && wo.z > 0.0f) {
         RisShading r = risShading(SCENE_ARG s, m, wo, pc.options3.y & 0xffu, pc.options3.y >> 8u, pc.options2.y,
-                                  compensated);
-        result = risSample(SCENE_ARG r, envCount, pc.options3.x, pixelIndex, sampleIndex, seed);
+                                  pc.options3.x >> 16u);
+        result = risSample(SCENE_ARG r, envCount, pc.options3.x & 0xffffu, pixelIndex, sampleIndex, seed);
     }
 #if SRBF_PRODUCTS
     if (method == kMethodSrbf) {

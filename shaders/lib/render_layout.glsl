@@ -32,7 +32,7 @@ const float kRisDefensive = 0.01f;
 // Random dimensions: 0..2 belong to the camera, env/BRDF and srbf samples; candidate i of
 // kMethodRis draws from dimension kRisFirstDimension + i.
 const uint kRisFirstDimension = 3u;
-const uint kMaxRisCandidates = 4096u;
+const uint kMaxRisCandidates = 4096u;  // < 2^16: RenderPush.options3.x packs it
 const uint kRisDefaultCandidates = 4u;
 // kMethodOracle: as K grows, RIS with the true target samples exactly in proportion to the
 // unshadowed integrand; this many candidates put it close to that limit.
@@ -40,6 +40,10 @@ const uint kOracleCandidates = 64u;
 // kMethodSrbf's techniques (host side: RenderOptions::srbfTechnique).
 const uint kSrbfProducts = 0u;  // the paper's: sample the kept product lobes (eq. 16) + BRDF, MIS
 const uint kSrbfRis = 1u;       // kMethodRis with the fitted lobes as its BRDF proposal (RenderOptions)
+// The default share of kSrbfRis's env candidates drawn from the MIS-compensated distributions,
+// the rest from the full ones: compensated candidates find small bright lamps, full ones keep
+// the sky below the mean covered under a sun (README, measured).
+const float kSrbfCompensation = 0.5f;
 
 // SRBF product sampling keeps at most this many of the M x N product lobes (the strongest).
 const uint kMaxKeptProducts = 16u;
@@ -64,7 +68,7 @@ const float kSrbfEnvShare = 0.75f;
 const float kSrbfMinBrdfSharpness = 20.0f;
 // RenderPush.options2.w bits.
 const uint kFlagEnvLobesSorted = 1u;    // env lobes in decreasing sgLogIntegralBound (buildProductsCulled)
-const uint kFlagMisCompensation = 2u;   // mis and ris: env sampling from the MIS-compensated distributions
+const uint kFlagMisCompensation = 2u;   // mis: env sampling from the MIS-compensated distributions
 const uint kFlagNoShadows = 4u;         // env, brdf, mis: no shadow rays (the unshadowed image, for the benchmark)
 const uint kFlagBroadToMis = 8u;        // ris: mis where the BRDF is broad (renderSample; srbf's ris technique)
 const uint kHeuristicBalance = 0u;
@@ -97,7 +101,9 @@ struct RenderPush {
     uvec4 image;     // width, height, first sample index of this pass, samples in this pass
     uvec4 options;   // method, aov, seed, number of environment maps
     uvec4 options2;  // MIS heuristic, number of env lobes, product lobes kept (n), kFlag* bits
-    uvec4 options3;  // kMethodRis: candidates K (even), kRisTarget* | kRisProposal* << 8; kMethodSrbf: the float bits of
+    uvec4 options3;  // kMethodRis: candidates K (even) | (how many of the K/2 env candidates are drawn
+                     // from the compensated distributions) << 16, kRisTarget* | kRisProposal* << 8;
+                     // kMethodSrbf: the float bits of
                      // its env share and of its minimum BRDF sharpness
 };
 

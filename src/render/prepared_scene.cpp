@@ -161,10 +161,12 @@ RenderPush makeRenderPush(const PreparedScene& scene, const RenderOptions& optio
         risTarget = options.srbfTarget;
         proposal = options.srbfProposal;
     }
-    if (srbfRis ? options.srbfCompensation : options.misCompensation) pc.options2.w |= kFlagMisCompensation;
+    const float compensatedShare = srbfRis ? options.srbfCompensation : options.misCompensation ? 1.0f : 0.0f;
+    const std::uint32_t compensatedEnv = std::uint32_t(std::lround(compensatedShare * float(candidates / 2)));
+    if (compensatedShare > 0.0f) pc.options2.w |= kFlagMisCompensation;
     if (srbfRis && options.srbfBroadToMis) pc.options2.w |= kFlagBroadToMis;
-    pc.options3 = glm::uvec4(candidates, risTarget | proposal << 8u, glm::floatBitsToUint(options.srbfEnvShare),
-                             glm::floatBitsToUint(options.srbfMinBrdfSharpness));
+    pc.options3 = glm::uvec4(candidates | compensatedEnv << 16u, risTarget | proposal << 8u,
+                             glm::floatBitsToUint(options.srbfEnvShare), glm::floatBitsToUint(options.srbfMinBrdfSharpness));
     return pc;
 }
 

@@ -38,7 +38,7 @@ struct RenderOptions {
     std::uint32_t sppPerPass = 4;  // samples per dispatch; keeps each dispatch short
     std::uint32_t seed = 0;
     std::uint32_t heuristic = kHeuristicPower;  // for kMethodMis and kMethodSrbf
-    bool misCompensation = false;  // kMethodMis, kMethodRis: env samples from the compensated distribution
+    bool misCompensation = false;  // kMethodMis, kMethodRis: env samples from the compensated distributions
     bool noShadows = false;        // kMethodEnv, kMethodBrdf, kMethodMis: the unshadowed image
     std::uint32_t keepProducts = 8;             // n of kMethodSrbf, at most kMaxKeptProducts
     // kMethodSrbf: the paper's product lobes (kSrbfProducts) or RIS whose target is the fitted
@@ -50,8 +50,8 @@ struct RenderOptions {
     std::uint32_t risCandidates = kRisDefaultCandidates;     // K of kMethodRis and kSrbfRis (even)
     std::uint32_t risTarget = kRisTargetTrue;                // kMethodRis (its proposals: env + table)
     std::uint32_t srbfTarget = kRisTargetTrue;               // kSrbfRis: its target, its BRDF proposal and
-    std::uint32_t srbfProposal = kRisProposalSrbf;           // whether its env candidates are compensated
-    bool srbfCompensation = true;
+    std::uint32_t srbfProposal = kRisProposalSrbf;           // the share of its env candidates drawn from
+    float srbfCompensation = kSrbfCompensation;              // the compensated distributions
     bool srbfBroadToMis = true;  // kSrbfRis: mis where the bin's lobes are broader than srbfMinBrdfSharpness
     std::uint32_t oracleCandidates = kOracleCandidates;  // K of kMethodOracle
 };
