@@ -31,8 +31,9 @@ namespace srbf::cli {
 namespace {
 
 // A method as the benchmark names it: a --method name or one of the variants below, then
-// optionally "+comp" or "+nocomp" (MIS compensation for all env samples or none; srbf's
-// default is a share, --srbf-compensation) and
+// optionally "+pick2" (ris, srbf: two candidates kept per sample), then "+comp" or "+nocomp"
+// (MIS compensation for all env samples or none; srbf's default is a share,
+// --srbf-compensation) and
 // ":K" (the candidates of ris, srbf and oracle).
 struct Variant {
     std::string name;
@@ -54,6 +55,11 @@ Variant makeVariant(const std::string& spec, const render::RenderOptions& base) 
             compensated = on;
             name.resize(name.size() - suffix.size());
         }
+    bool twoPicks = false;
+    if (name.size() > 6 && name.ends_with("+pick2")) {
+        twoPicks = true;
+        name.resize(name.size() - 6);
+    }
     if (name == "mis-balance") {
         v.options.method = kMethodMis;
         v.options.heuristic = kHeuristicBalance;
@@ -83,6 +89,7 @@ Variant makeVariant(const std::string& spec, const render::RenderOptions& base) 
         v.options.misCompensation = *compensated;
         v.options.srbfCompensation = *compensated ? 1.0f : 0.0f;
     }
+    if (twoPicks) v.options.risPicks = v.options.srbfPicks = 2;
     v.baseline = name == "mis" || name == "mis-balance";
     return v;
 }
@@ -184,13 +191,13 @@ std::string workPerSample(const render::RenderOptions& o, int brdfLobes) {
     if (o.method == kMethodRis || o.method == kMethodOracle || srbfRis) {
         const bool lobes = srbfRis && o.srbfProposal == kRisProposalSrbf;
         std::snprintf(text, sizeof text,
-                      "1 shadow ray; %u candidates (%u env, %u BRDF %s samples), each: env radiance + pdf, BRDF pdf%s%s; "
+                      "%u shadow ray(s); %u candidates (%u env, %u BRDF %s samples), each: env radiance + pdf, BRDF pdf%s%s; "
                       "1 BRDF evaluation%s",
-                      k, k / 2, k / 2, lobes ? "lobe" : "table", lobes ? " (" : "",
+                      srbfRis ? o.srbfPicks : o.method == kMethodRis ? o.risPicks : 1u, k, k / 2, k / 2, lobes ? "lobe" : "table", lobes ? " (" : "",
                       lobes ? (std::to_string(brdfLobes) + " lobe evaluations)").c_str() : "",
                       (srbfRis ? o.srbfTarget : o.method == kMethodOracle ? kRisTargetTrue : o.risTarget) == kRisTargetTrue
                           ? " per candidate (the target) and none after"
-                          : " for the kept one");
+                          : " per kept one");
     } else if (o.method == kMethodMis) {
         std::snprintf(text, sizeof text, "2 shadow rays, 2 BRDF evaluations, 2 env radiance lookups, 2 env and 2 BRDF pdfs");
     } else if (o.method == kMethodSrbf) {
@@ -261,7 +268,7 @@ void addBenchMethods(CLI::App& app) {
     cmd->add_option("--methods", args->methods,
                     "Comma-separated: any --method, mis-balance, srbf-products (the paper's product lobes with an env "
                     "share), srbf-paper (no env share, products everywhere, n = 16); NAME+comp / NAME+nocomp turn MIS "
-                    "compensation on / off, NAME:K sets ris/srbf/oracle candidates; the mis variants are the baselines")
+                    "compensation on / off (after an optional +pick2: two picks per sample), NAME:K sets ris/srbf/oracle candidates; the mis variants are the baselines")
         ->capture_default_str();
     cmd->add_option("--scale", args->scale, "Scale of the scene's image size (aspect kept)")
         ->capture_default_str()

@@ -27,6 +27,12 @@ void addRenderArgs(CLI::App* cmd, RenderArgs& args, bool withMethod) {
     cmd->add_option("--candidates", args.candidates, "ris, srbf (ris technique): candidates per sample (K, even)")
         ->capture_default_str()
         ->check(CLI::Range(2u, kMaxRisCandidates));
+    cmd->add_option("--ris-picks", args.risPicks, "ris: candidates kept per sample, each with its shadow ray (1 or 2)")
+        ->capture_default_str()
+        ->check(CLI::Range(1u, 2u));
+    cmd->add_option("--srbf-picks", args.srbfPicks, "srbf (ris technique): the same")
+        ->capture_default_str()
+        ->check(CLI::Range(1u, 2u));
     cmd->add_option("--oracle-candidates", args.oracleCandidates, "oracle: candidates per sample (even)")
         ->capture_default_str()
         ->check(CLI::Range(2u, kMaxRisCandidates));
@@ -97,6 +103,8 @@ render::RenderOptions renderOptions(const RenderArgs& args) {
     options.srbfEnvShare = args.srbfEnvShare;
     options.srbfMinBrdfSharpness = args.srbfMinSharpness;
     options.risCandidates = args.candidates;
+    options.risPicks = args.risPicks;
+    options.srbfPicks = args.srbfPicks;
     auto target = [](const std::string& t) { return t == "true" ? kRisTargetTrue : t == "srbf" ? kRisTargetSrbf : kRisTargetTable; };
     options.risTarget = target(args.risTarget);
     options.srbfTarget = target(args.srbfTarget);

@@ -15,6 +15,7 @@ struct RenderArgs {
     std::string scene, method = "mis", heuristic = "power", aov, device, cache;
     std::string srbfTechnique = "ris", risTarget = "true", srbfTarget = "true", srbfProposal = "srbf", srbfBroad = "mis";
     std::uint32_t seed = 0, keep = 8, candidates = kRisDefaultCandidates, oracleCandidates = kOracleCandidates;
+    std::uint32_t risPicks = 1, srbfPicks = kSrbfPicks;
     float srbfEnvShare = kSrbfEnvShare, srbfMinSharpness = kSrbfMinBrdfSharpness, srbfCompensation = kSrbfCompensation;
     bool validate = false, noCache = false, misCompensation = false;
     render::SrbfFitSettings fit;

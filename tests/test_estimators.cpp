@@ -122,6 +122,7 @@ struct Case {
     bool misCompensation = false;
     std::uint32_t target = kRisTargetTrue;  // of ris and srbf's ris technique
     std::uint32_t proposal = kRisProposalSrbf;  // srbf's
+    std::uint32_t picks = 0;                    // of ris and srbf; 0: their defaults
 };
 
 // Renders every case on a tilted Lambert plane under `maps` and compares the image mean of each
@@ -161,11 +162,12 @@ void checkUnbiased(const std::vector<io::Image>& images, const std::vector<scene
     for (int c = 0; c < 3; ++c) ref[c] = reference(images, refs, n, view, f, c);
     std::printf("reference radiance (%.5f, %.5f, %.5f)\n", ref[0], ref[1], ref[2]);
     for (const Case& k : cases) {
-        const io::Image img = renderer.render({.method = k.method, .spp = k.spp, .sppPerPass = 16, .seed = 7,
-                                               .heuristic = k.heuristic, .misCompensation = k.misCompensation,
-                                               .srbfTechnique = k.srbfTechnique, .risTarget = k.target,
-                                               .srbfTarget = k.target, .srbfProposal = k.proposal,
-                                               .oracleCandidates = 32});
+        render::RenderOptions options{.method = k.method, .spp = k.spp, .sppPerPass = 16, .seed = 7,
+                                      .heuristic = k.heuristic, .misCompensation = k.misCompensation,
+                                      .srbfTechnique = k.srbfTechnique, .risTarget = k.target,
+                                      .srbfTarget = k.target, .srbfProposal = k.proposal, .oracleCandidates = 32};
+        if (k.picks > 0) options.risPicks = options.srbfPicks = k.picks;
+        const io::Image img = renderer.render(options);
         const int pixels = img.width * img.height;
         for (int c = 0; c < 3; ++c) {
             double mean = 0.0, sq = 0.0;
@@ -192,7 +194,7 @@ void checkUnbiased(const std::vector<io::Image>& images, const std::vector<scene
 }  // namespace
 
 // Every pixel is an independent estimate of the same integral, so the image mean has a known
-// standard error. |z| <= 4 over the 87 (case, channel) pairs of these three tests fails a
+// standard error. |z| <= 4 over the 93 (case, channel) pairs of these three tests fails a
 // correct estimator with probability < 6e-3.
 TEST_F(EstimatorTest, EveryMethodConvergesUnderASmoothSky) {
     const io::Image sky = makeMap(64, 32, [](int x, int y) { return vec3(0.3f + 0.01f * y, 0.4f, 0.5f + 0.005f * x); });
@@ -222,6 +224,7 @@ TEST_F(EstimatorTest, EnvAndMisConvergeUnderASunAndASky) {
                    {"mis compensated", kMethodMis, kHeuristicPower, SRBF_SPP, kSrbfRis, true},
                    {"ris", kMethodRis, kHeuristicPower, SRBF_SPP},
                    {"ris compensated", kMethodRis, kHeuristicPower, SRBF_SPP, kSrbfRis, true},
+                   {"ris 2 picks", kMethodRis, kHeuristicPower, SRBF_SPP, kSrbfRis, false, kRisTargetTrue, kRisProposalSrbf, 2},
                    {"oracle", kMethodOracle, kHeuristicPower, SRBF_SPP},
                    {"srbf", kMethodSrbf, kHeuristicPower, SRBF_SPP},
                    {"srbf products", kMethodSrbf, kHeuristicPower, SRBF_SPP, kSrbfProducts}},
@@ -248,6 +251,7 @@ TEST_F(EstimatorTest, MeasuredGarnetRedConvergesWithEveryMethod) {
                    {"srbf", kMethodSrbf, kHeuristicPower, 64},
                    {"ris table", kMethodRis, kHeuristicPower, 64, kSrbfRis, false, kRisTargetTable},
                    {"srbf lobes", kMethodSrbf, kHeuristicPower, 128, kSrbfRis, false, kRisTargetSrbf, kRisProposalTable},
+                   {"srbf 1 pick", kMethodSrbf, kHeuristicPower, 64, kSrbfRis, false, kRisTargetTrue, kRisProposalSrbf, 1},
                    {"srbf products", kMethodSrbf, kHeuristicPower, 128, kSrbfProducts}},
                   std::filesystem::path(SRBF_SCENES) / "brdf" / "garnet_red.brdf",
                   test::rotationY(30.0f) * latlongTexelDirection(23, 10, 64, 32));

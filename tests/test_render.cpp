@@ -139,16 +139,20 @@ TEST_F(RenderTest, GpuMatchesCpuReference) {
     struct Case {
         std::uint32_t method, srbfTechnique = kSrbfRis, target = kRisTargetTrue, proposal = kRisProposalSrbf;
         bool compensation = false;
+        std::uint32_t picks = 0;  // 0: the methods' defaults
     };
     for (const Case tc : {Case{kMethodCosine}, Case{kMethodEnv}, Case{kMethodBrdf}, Case{kMethodMis},
                           Case{kMethodMis, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, true}, Case{kMethodRis},
                           Case{kMethodRis, kSrbfRis, kRisTargetTable}, Case{kMethodOracle}, Case{kMethodSrbf},
-                          Case{kMethodSrbf, kSrbfRis, kRisTargetSrbf, kRisProposalTable}, Case{kMethodSrbf, kSrbfProducts}}) {
+                          Case{kMethodSrbf, kSrbfRis, kRisTargetSrbf, kRisProposalTable},
+                          Case{kMethodRis, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, false, 2},
+                          Case{kMethodSrbf, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, false, 1}, Case{kMethodSrbf, kSrbfProducts}}) {
         const std::uint32_t method = tc.method;
-        const render::RenderOptions options{.method = method, .aov = kAovNone, .spp = spp, .sppPerPass = 2,
-                                            .misCompensation = tc.compensation, .srbfTechnique = tc.srbfTechnique,
-                                            .risTarget = tc.target, .srbfTarget = tc.target,
-                                            .srbfProposal = tc.proposal, .oracleCandidates = 16};
+        render::RenderOptions options{.method = method, .aov = kAovNone, .spp = spp, .sppPerPass = 2,
+                                      .misCompensation = tc.compensation, .srbfTechnique = tc.srbfTechnique,
+                                      .risTarget = tc.target, .srbfTarget = tc.target, .srbfProposal = tc.proposal,
+                                      .oracleCandidates = 16};
+        if (tc.picks > 0) options.risPicks = options.srbfPicks = tc.picks;
         const io::Image gpuImg = renderer.render(options);
         const SceneView view = prepared.view();
         const scene::Camera& cam = prepared.camera;

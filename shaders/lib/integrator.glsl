@@ -596,12 +596,16 @@ SRBF_FN float risLobePdf(RisShading r, float lobes, float pdfCos) {
     return (1.0f - kBrdfDefensive) * lobes / r.lobeAlbedo + kBrdfDefensive * pdfCos;
 }
 
-// The reservoir of kMethodRis: the kept candidate, its target value, and the sum of the
-// candidates' resampling weights target / (sum over techniques of count x pdf).
+// The reservoir of kMethodRis: two candidates kept independently (with replacement), their
+// target values, and the sum of the candidates' resampling weights target / (sum over
+// techniques of count x pdf).
 struct RisReservoir {
     vec3 wi;
     vec3 value;  // L at wi (true target: f cos L)
     float target;
+    vec3 wi2;
+    vec3 value2;
+    float target2;
     float weightSum;
 };
 
@@ -609,7 +613,7 @@ struct RisReservoir {
 // compensated), to the reservoir with uniform u. `counts` are the numbers of candidates from
 // the full env distributions, the compensated ones and the BRDF proposal, so that the
 // candidates' density is their count-weighted sum (the balance heuristic over the techniques).
-SRBF_FN void risOffer(SCENE_PARAM RisShading r, vec3 counts, vec3 wi, vec3 L, vec2 pdfE, float u,
+SRBF_FN void risOffer(SCENE_PARAM RisShading r, vec3 counts, vec3 wi, vec3 L, vec2 pdfE, vec2 u,
                       INOUT(RisReservoir) res) {
     vec3 wiL = frameToLocal(r.s.ns, wi);
     if (!(wiL.z > 0.0f) || !(dot(wi, r.s.ng) > 0.0f)) return;
@@ -642,24 +646,41 @@ SRBF_FN void risOffer(SCENE_PARAM RisShading r, vec3 counts, vec3 wi, vec3 L, ve
     if (!(t > 0.0f)) return;
     float w = t / source;
     res.weightSum += w;
-    if (u * res.weightSum < w) {
+    if (u.x * res.weightSum < w) {
         res.wi = wi;
         res.value = value;
         res.target = t;
     }
+    if (u.y * res.weightSum < w) {
+        res.wi2 = wi;
+        res.value2 = value;
+        res.target2 = t;
+    }
+}
+
+// The contribution of a kept candidate: f cos L V / target x weightSum.
+SRBF_FN vec3 risContribution(SCENE_PARAM RisShading r, vec3 wi, vec3 value, float target, float weightSum) {
+    if (occluded(SCENE_ARG r.s, wi)) return vec3(0.0f);
+    if (r.target != kRisTargetTrue) {
+        vec3 wiL = frameToLocal(r.s.ns, wi);
+        value *= materialEval(SCENE_ARG r.m, wiL, r.wo) * wiL.z;
+    }
+    return value * (weightSum / target);
 }
 
 // One kMethodRis sample: `candidates` (even) directions, alternately from env and BRDF
-// sampling, one of them kept in proportion to its resampling weight, and one shadow ray for it.
-// Returns f cos L V / target x weightSum (0 if no candidate has a positive target): unbiased
-// for any target positive wherever f cos L is. One shadow ray per sample whatever K, and one
-// BRDF evaluation for the kept candidate (the true target evaluates one per candidate instead).
-SRBF_FN vec3 risSample(SCENE_PARAM RisShading r, uint envCount, uint candidates, uint pixelIndex, uint sampleIndex,
-                       uint seed) {
+// sampling, `picks` (1 or 2) of them kept independently in proportion to their resampling
+// weights, one shadow ray each. Returns the mean over the picks of f cos L V / target x
+// weightSum (0 if no candidate has a positive target): unbiased for any target positive
+// wherever f cos L is. A BRDF evaluation per pick (the true target evaluates one per candidate
+// instead). A second pick shares the candidates' cost and halves the choice's own variance,
+// and in partial shadow a second chance to pass the occluders.
+SRBF_FN vec3 risSample(SCENE_PARAM RisShading r, uint envCount, uint candidates, uint picks, uint pixelIndex,
+                       uint sampleIndex, uint seed) {
     RisReservoir res;
-    res.wi = vec3(0.0f, 0.0f, 1.0f);
-    res.value = vec3(0.0f);
-    res.target = 0.0f;
+    res.wi = res.wi2 = vec3(0.0f, 0.0f, 1.0f);
+    res.value = res.value2 = vec3(0.0f);
+    res.target = res.target2 = 0.0f;
     res.weightSum = 0.0f;
     uint halfK = candidates / 2u;
     uint compensated = min(r.envCompensated, halfK);
@@ -667,24 +688,22 @@ SRBF_FN vec3 risSample(SCENE_PARAM RisShading r, uint envCount, uint candidates,
     for (uint i = 0u; i < candidates; i += 2u) {
         vec4 a = rand4(pixelIndex, sampleIndex, kRisFirstDimension + i, seed);
         vec4 b = rand4(pixelIndex, sampleIndex, kRisFirstDimension + i + 1u, seed);
+        vec4 c = rand4(pixelIndex, sampleIndex, kRisFirstDimension + candidates + i / 2u, seed);  // 2nd pick
         vec3 wE;
         vec3 L;
         vec2 pdfE;
         if (sampleEnvRadiance(SCENE_ARG envCount, i / 2u < compensated, vec3(a), wE, L, pdfE))
-            risOffer(SCENE_ARG r, counts, wE, L, pdfE, a.w, res);
+            risOffer(SCENE_ARG r, counts, wE, L, pdfE, vec2(a.w, c.x), res);
         vec3 wBL = r.proposal == kRisProposalSrbf ? risLobeSample(SCENE_ARG r, vec3(b))
                                                    : materialSampleAt(SCENE_ARG r.m, r.ms, vec3(b));
         vec3 wB = frameToWorld(r.s.ns, wBL);
         L = envRadiancePdfs(SCENE_ARG envCount, wB, pdfE);
-        risOffer(SCENE_ARG r, counts, wB, L, pdfE, b.w, res);
+        risOffer(SCENE_ARG r, counts, wB, L, pdfE, vec2(b.w, c.y), res);
     }
-    if (!(res.weightSum > 0.0f) || occluded(SCENE_ARG r.s, res.wi)) return vec3(0.0f);
-    vec3 value = res.value;
-    if (r.target != kRisTargetTrue) {
-        vec3 wiL = frameToLocal(r.s.ns, res.wi);
-        value *= materialEval(SCENE_ARG r.m, wiL, r.wo) * wiL.z;
-    }
-    return value * (res.weightSum / res.target);
+    if (!(res.weightSum > 0.0f)) return vec3(0.0f);
+    vec3 result = risContribution(SCENE_ARG r, res.wi, res.value, res.target, res.weightSum);
+    if (picks < 2u) return result;
+    return 0.5f * (result + risContribution(SCENE_ARG r, res.wi2, res.value2, res.target2, res.weightSum));
 }
 
 // One sample of pixel `pixel`: returns radiance (rgb) for the estimators, or the AOV value.
@@ -770,9 +789,10 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
         }
     }
     if (method == kMethodRis && wo.z > 0.0f) {
-        RisShading r = risShading(SCENE_ARG s, m, wo, pc.options3.y & 0xffu, pc.options3.y >> 8u, pc.options2.y,
+        RisShading r = risShading(SCENE_ARG s, m, wo, pc.options3.y & 0xffu, (pc.options3.y >> 8u) & 0xffu, pc.options2.y,
                                   pc.options3.x >> 16u);
-        result = risSample(SCENE_ARG r, envCount, pc.options3.x & 0xffffu, pixelIndex, sampleIndex, seed);
+        result = risSample(SCENE_ARG r, envCount, pc.options3.x & 0xffffu, (pc.options3.y >> 16u) + 1u, pixelIndex,
+                           sampleIndex, seed);
     }
 #if SRBF_PRODUCTS
     if (method == kMethodSrbf) {

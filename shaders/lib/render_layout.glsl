@@ -30,7 +30,8 @@ const uint kRisProposalSrbf = 1u;   // the fitted SRBF rho cos lobes as a mixtur
 // whole hemisphere, wherever the BRDF could be (the table's cells and the sharp lobes can be 0).
 const float kRisDefensive = 0.01f;
 // Random dimensions: 0..2 belong to the camera, env/BRDF and srbf samples; candidate i of
-// kMethodRis draws from dimension kRisFirstDimension + i.
+// kMethodRis draws from dimension kRisFirstDimension + i, and the second pick of candidates
+// 2j, 2j + 1 from kRisFirstDimension + K + j.
 const uint kRisFirstDimension = 3u;
 const uint kMaxRisCandidates = 4096u;  // < 2^16: RenderPush.options3.x packs it
 const uint kRisDefaultCandidates = 4u;
@@ -44,6 +45,10 @@ const uint kSrbfRis = 1u;       // kMethodRis with the fitted lobes as its BRDF 
 // the rest from the full ones: compensated candidates find small bright lamps, full ones keep
 // the sky below the mean covered under a sun (README, measured).
 const float kSrbfCompensation = 0.5f;
+// The default number of candidates kSrbfRis keeps per sample, each with its shadow ray: the
+// second shares the candidates' cost and gives partly shadowed points a second chance past the
+// occluders (README, measured).
+const uint kSrbfPicks = 2u;
 
 // SRBF product sampling keeps at most this many of the M x N product lobes (the strongest).
 const uint kMaxKeptProducts = 16u;
@@ -102,7 +107,8 @@ struct RenderPush {
     uvec4 options;   // method, aov, seed, number of environment maps
     uvec4 options2;  // MIS heuristic, number of env lobes, product lobes kept (n), kFlag* bits
     uvec4 options3;  // kMethodRis: candidates K (even) | (how many of the K/2 env candidates are drawn
-                     // from the compensated distributions) << 16, kRisTarget* | kRisProposal* << 8;
+                     // from the compensated distributions) << 16, kRisTarget* | kRisProposal* << 8 |
+                     // (picks - 1) << 16;
                      // kMethodSrbf: the float bits of
                      // its env share and of its minimum BRDF sharpness
 };

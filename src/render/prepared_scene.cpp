@@ -152,6 +152,7 @@ RenderPush makeRenderPush(const PreparedScene& scene, const RenderOptions& optio
     // The oracle and srbf's ris technique are kMethodRis in the kernel, with their own settings.
     const bool srbfRis = options.method == kMethodSrbf && options.srbfTechnique == kSrbfRis;
     std::uint32_t risTarget = options.risTarget, proposal = kRisProposalTable, candidates = options.risCandidates;
+    std::uint32_t picks = options.risPicks;
     if (options.method == kMethodOracle) {
         pc.options.x = kMethodRis;
         risTarget = kRisTargetTrue;
@@ -160,12 +161,13 @@ RenderPush makeRenderPush(const PreparedScene& scene, const RenderOptions& optio
         pc.options.x = kMethodRis;
         risTarget = options.srbfTarget;
         proposal = options.srbfProposal;
+        picks = options.srbfPicks;
     }
     const float compensatedShare = srbfRis ? options.srbfCompensation : options.misCompensation ? 1.0f : 0.0f;
     const std::uint32_t compensatedEnv = std::uint32_t(std::lround(compensatedShare * float(candidates / 2)));
     if (compensatedShare > 0.0f) pc.options2.w |= kFlagMisCompensation;
     if (srbfRis && options.srbfBroadToMis) pc.options2.w |= kFlagBroadToMis;
-    pc.options3 = glm::uvec4(candidates | compensatedEnv << 16u, risTarget | proposal << 8u,
+    pc.options3 = glm::uvec4(candidates | compensatedEnv << 16u, risTarget | proposal << 8u | (picks - 1u) << 16u,
                              glm::floatBitsToUint(options.srbfEnvShare), glm::floatBitsToUint(options.srbfMinBrdfSharpness));
     return pc;
 }

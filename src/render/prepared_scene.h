@@ -49,6 +49,8 @@ struct RenderOptions {
     float srbfMinBrdfSharpness = kSrbfMinBrdfSharpness;
     std::uint32_t risCandidates = kRisDefaultCandidates;     // K of kMethodRis and kSrbfRis (even)
     std::uint32_t risTarget = kRisTargetTrue;                // kMethodRis (its proposals: env + table)
+    std::uint32_t risPicks = 1;                              // kMethodRis: candidates kept per sample (1, 2)
+    std::uint32_t srbfPicks = kSrbfPicks;                    // kSrbfRis: the same
     std::uint32_t srbfTarget = kRisTargetTrue;               // kSrbfRis: its target, its BRDF proposal and
     std::uint32_t srbfProposal = kRisProposalSrbf;           // the share of its env candidates drawn from
     float srbfCompensation = kSrbfCompensation;              // the compensated distributions

@@ -104,6 +104,8 @@ double Renderer::renderPass(gpu::Buffer& accum, const RenderOptions& options, st
         if (k < 2 || k % 2 != 0 || k > kMaxRisCandidates)
             throw std::invalid_argument("RIS candidates must be even, 2 to " + std::to_string(kMaxRisCandidates) + " (got " +
                                         std::to_string(k) + ")");
+    for (std::uint32_t picks : {options.risPicks, options.srbfPicks})
+        if (picks < 1 || picks > 2) throw std::invalid_argument("RIS picks must be 1 or 2 (got " + std::to_string(picks) + ")");
     if (accum.size() != std::size_t(cam.width) * std::size_t(cam.height) * sizeof(glm::vec4))
         throw std::invalid_argument("renderPass: the accumulation buffer does not match the camera's size");
     const gpu::Buffer* buffers[] = {&nodes_, &tris_, &attrs_, &materials_, &envTexels_, &envmaps_, &accum, &dist_, &brdfTexels_, &lobes_};
