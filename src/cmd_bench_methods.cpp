@@ -200,6 +200,11 @@ std::string workPerSample(const render::RenderOptions& o, int brdfLobes) {
                           : " per kept one");
     } else if (o.method == kMethodMis) {
         std::snprintf(text, sizeof text, "2 shadow rays, 2 BRDF evaluations, 2 env radiance lookups, 2 env and 2 BRDF pdfs");
+    } else if (o.method == kMethodBrdfSrbf) {
+        std::snprintf(text, sizeof text,
+                      "2 shadow rays, 2 BRDF evaluations, 2 env radiance lookups, 2 env pdfs, 2 x %d lobe evaluations "
+                      "(the lobe pdf)",
+                      brdfLobes);
     } else if (o.method == kMethodSrbf) {
         std::snprintf(text, sizeof text,
                       "2 shadow rays, 2 BRDF evaluations, 2 env radiance lookups, 2 env and 2 BRDF pdfs, 2 x %u product "
@@ -257,7 +262,8 @@ void addBenchMethods(CLI::App& app) {
     CLI::App& bench = benchGroup(app);
     struct Args {
         RenderArgs common;
-        std::string methods = "oracle,srbf,srbf-products,srbf-paper,ris,mis,mis-balance,mis+comp,env,brdf", spp = "16,64";
+        std::string methods = "oracle,srbf,srbf-products,srbf-paper,brdf-srbf,ris,mis,mis-balance,mis+comp,env,brdf";
+        std::string spp = "16,64";
         std::string reference, saveReference, csv;
         double scale = 0.5, timeMs = 0.0;
         std::uint32_t seeds = 3, referenceSpp = 2048, sppPerPass = 4;
@@ -296,7 +302,7 @@ void addBenchMethods(CLI::App& app) {
         bool lobes = false;
         for (const std::string& m : splitList(args->methods)) {
             variants.push_back(makeVariant(m, base));
-            lobes |= variants.back().options.method == kMethodSrbf;
+            lobes |= render::needsSrbfLobes(variants.back().options);
         }
         std::vector<std::uint32_t> levels;
         for (const std::string& s : splitList(args->spp)) levels.push_back(std::uint32_t(std::stoul(s)));

@@ -14,8 +14,8 @@ void addRenderArgs(CLI::App* cmd, RenderArgs& args, bool withMethod) {
                         "Estimator: cosine (hemisphere), env (env-map importance sampling), brdf (BRDF sampling), "
                         "mis (env + brdf with multiple importance sampling), ris (env + brdf candidates resampled by "
                         "radiance x BRDF density, one shadow ray), srbf (SRBF product sampling, see --srbf-technique; "
-                        "fits the lobes or reuses cached fits), oracle (benchmark: resampling by the true unshadowed "
-                        "integrand)")
+                        "fits the lobes or reuses cached fits), brdf-srbf (env + sampling of the fitted BRDF lobes, MIS: "
+                        "the paper's baseline), oracle (benchmark: resampling by the true unshadowed integrand)")
             ->capture_default_str();
         cmd->add_option("--aov", args.aov, "Render an AOV instead: normal, depth (distance), primitive (index, -1 = miss)");
     }
@@ -119,7 +119,7 @@ render::RenderOptions renderOptions(const RenderArgs& args) {
 }
 
 render::PreparedScene loadPreparedScene(const RenderArgs& args, const render::RenderOptions& options) {
-    return loadPreparedScene(args, options.method == kMethodSrbf && options.aov == kAovNone);
+    return loadPreparedScene(args, render::needsSrbfLobes(options));
 }
 
 render::PreparedScene loadPreparedScene(const RenderArgs& args, bool fitLobes) {

@@ -194,8 +194,8 @@ void checkUnbiased(const std::vector<io::Image>& images, const std::vector<scene
 }  // namespace
 
 // Every pixel is an independent estimate of the same integral, so the image mean has a known
-// standard error. |z| <= 4 over the 93 (case, channel) pairs of these three tests fails a
-// correct estimator with probability < 6e-3.
+// standard error. |z| <= 4 over the 99 (case, channel) pairs of these three tests fails a
+// correct estimator with probability < 7e-3.
 TEST_F(EstimatorTest, EveryMethodConvergesUnderASmoothSky) {
     const io::Image sky = makeMap(64, 32, [](int x, int y) { return vec3(0.3f + 0.01f * y, 0.4f, 0.5f + 0.005f * x); });
     checkUnbiased({sky}, {{save("sky.exr", sky), test::rotationY(30.0f), 1.0f}},
@@ -225,6 +225,7 @@ TEST_F(EstimatorTest, EnvAndMisConvergeUnderASunAndASky) {
                    {"ris", kMethodRis, kHeuristicPower, SRBF_SPP},
                    {"ris compensated", kMethodRis, kHeuristicPower, SRBF_SPP, kSrbfRis, true},
                    {"ris 2 picks", kMethodRis, kHeuristicPower, SRBF_SPP, kSrbfRis, false, kRisTargetTrue, kRisProposalSrbf, 2},
+                   {"brdf-srbf", kMethodBrdfSrbf, kHeuristicPower, SRBF_SPP},
                    {"oracle", kMethodOracle, kHeuristicPower, SRBF_SPP},
                    {"srbf", kMethodSrbf, kHeuristicPower, SRBF_SPP},
                    {"srbf products", kMethodSrbf, kHeuristicPower, SRBF_SPP, kSrbfProducts}},
@@ -252,6 +253,7 @@ TEST_F(EstimatorTest, MeasuredGarnetRedConvergesWithEveryMethod) {
                    {"ris table", kMethodRis, kHeuristicPower, 64, kSrbfRis, false, kRisTargetTable},
                    {"srbf lobes", kMethodSrbf, kHeuristicPower, 128, kSrbfRis, false, kRisTargetSrbf, kRisProposalTable},
                    {"srbf 1 pick", kMethodSrbf, kHeuristicPower, 64, kSrbfRis, false, kRisTargetTrue, kRisProposalSrbf, 1},
+                   {"brdf-srbf", kMethodBrdfSrbf, kHeuristicPower, 128},
                    {"srbf products", kMethodSrbf, kHeuristicPower, 128, kSrbfProducts}},
                   std::filesystem::path(SRBF_SCENES) / "brdf" / "garnet_red.brdf",
                   test::rotationY(30.0f) * latlongTexelDirection(23, 10, 64, 32));

@@ -146,7 +146,8 @@ TEST_F(RenderTest, GpuMatchesCpuReference) {
                           Case{kMethodRis, kSrbfRis, kRisTargetTable}, Case{kMethodOracle}, Case{kMethodSrbf},
                           Case{kMethodSrbf, kSrbfRis, kRisTargetSrbf, kRisProposalTable},
                           Case{kMethodRis, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, false, 2},
-                          Case{kMethodSrbf, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, false, 1}, Case{kMethodSrbf, kSrbfProducts}}) {
+                          Case{kMethodSrbf, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, false, 1}, Case{kMethodSrbf, kSrbfProducts},
+                          Case{kMethodBrdfSrbf}}) {
         const std::uint32_t method = tc.method;
         render::RenderOptions options{.method = method, .aov = kAovNone, .spp = spp, .sppPerPass = 2,
                                       .misCompensation = tc.compensation, .srbfTechnique = tc.srbfTechnique,

@@ -596,6 +596,17 @@ SRBF_FN float risLobePdf(RisShading r, float lobes, float pdfCos) {
     return (1.0f - kBrdfDefensive) * lobes / r.lobeAlbedo + kBrdfDefensive * pdfCos;
 }
 
+// The solid-angle pdf of the shading point's BRDF proposal at wiL (local frame).
+SRBF_FN float risBrdfPdf(SCENE_PARAM RisShading r, vec3 wiL) {
+    if (r.proposal == kRisProposalSrbf) return risLobePdf(r, risLobes(SCENE_ARG r, wiL), pdfCosineHemisphere(wiL.z));
+    return materialPdfAt(SCENE_ARG r.m, r.ms, wiL);
+}
+
+// A direction from the shading point's BRDF proposal (local frame).
+SRBF_FN vec3 risBrdfSample(SCENE_PARAM RisShading r, vec3 u) {
+    return r.proposal == kRisProposalSrbf ? risLobeSample(SCENE_ARG r, u) : materialSampleAt(SCENE_ARG r.m, r.ms, u);
+}
+
 // The reservoir of kMethodRis: two candidates kept independently (with replacement), their
 // target values, and the sum of the candidates' resampling weights target / (sum over
 // techniques of count x pdf).
@@ -694,9 +705,7 @@ SRBF_FN vec3 risSample(SCENE_PARAM RisShading r, uint envCount, uint candidates,
         vec2 pdfE;
         if (sampleEnvRadiance(SCENE_ARG envCount, i / 2u < compensated, vec3(a), wE, L, pdfE))
             risOffer(SCENE_ARG r, counts, wE, L, pdfE, vec2(a.w, c.x), res);
-        vec3 wBL = r.proposal == kRisProposalSrbf ? risLobeSample(SCENE_ARG r, vec3(b))
-                                                   : materialSampleAt(SCENE_ARG r.m, r.ms, vec3(b));
-        vec3 wB = frameToWorld(r.s.ns, wBL);
+        vec3 wB = frameToWorld(r.s.ns, risBrdfSample(SCENE_ARG r, vec3(b)));
         L = envRadiancePdfs(SCENE_ARG envCount, wB, pdfE);
         risOffer(SCENE_ARG r, counts, wB, L, pdfE, vec2(b.w, c.y), res);
     }
@@ -844,6 +853,27 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
         }
     }
 #endif
+    if (method == kMethodBrdfSrbf && wo.z > 0.0f) {
+        // SRBF-based BRDF importance sampling, the paper's comparison: the fitted lobes as the
+        // BRDF technique (a Lambert's cosine), one sample of it and one env sample, MIS.
+        RisShading r = risShading(SCENE_ARG s, m, wo, kRisTargetTrue, kRisProposalSrbf, pc.options2.y, 0u);
+        vec3 wi;
+        float pdfE;
+        if (sampleEnv(SCENE_ARG envCount, false, vec3(jitter.z, jitter.w, u2.x), wi, pdfE)) {
+            vec3 wiL = frameToLocal(s.ns, wi);
+            vec3 f = materialEval(SCENE_ARG m, wiL, wo);
+            if (wiL.z > 0.0f && dot(wi, s.ng) > 0.0f && (f.x > 0.0f || f.y > 0.0f || f.z > 0.0f) &&
+                !occluded(SCENE_ARG s, wi))
+                result += misWeight(heuristic, pdfE, risBrdfPdf(SCENE_ARG r, wiL)) * f * wiL.z *
+                          envRadiance(SCENE_ARG envCount, wi) / pdfE;
+        }
+        vec3 wbL = risBrdfSample(SCENE_ARG r, vec3(u2.y, u2.z, u2.w));
+        vec3 wb = frameToWorld(s.ns, wbL);
+        float pdfB = risBrdfPdf(SCENE_ARG r, wbL);
+        if (wbL.z > 0.0f && pdfB > 0.0f && dot(wb, s.ng) > 0.0f && !occluded(SCENE_ARG s, wb))
+            result += misWeight(heuristic, pdfB, pdfEnv(SCENE_ARG envCount, false, wb)) *
+                      materialEval(SCENE_ARG m, wbL, wo) * wbL.z * envRadiance(SCENE_ARG envCount, wb) / pdfB;
+    }
     if (method == kMethodBrdf || method == kMethodMis) {
         vec3 wiL = materialSample(SCENE_ARG m, wo, vec3(u2.y, u2.z, u2.w));
         vec3 wi = frameToWorld(s.ns, wiL);

@@ -15,6 +15,7 @@ const uint kMethodMis = 3u;     // env + BRDF, one sample each, multiple importa
 const uint kMethodSrbf = 4u;    // SRBF: kSrbfRis, or the paper's product lobes (eq. 10, 16) + BRDF, MIS (eq. 15)
 const uint kMethodRis = 5u;     // resampled product: K env + BRDF candidates, one kept by a target, one shadow ray
 const uint kMethodOracle = 6u;  // benchmark only (host side): kMethodRis, true target, kOracleCandidates
+const uint kMethodBrdfSrbf = 7u;  // the paper's baseline: env + SRBF-lobe BRDF sampling, one sample each, MIS
 
 // Targets of kMethodRis (RenderPush.options3.y & 0xff): what the candidates are resampled by. Any target
 // that is positive wherever the integrand is keeps the estimator unbiased; the closer to the

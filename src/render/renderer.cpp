@@ -40,7 +40,13 @@ std::uint32_t methodFromName(const std::string& name) {
     if (name == "srbf") return kMethodSrbf;
     if (name == "ris") return kMethodRis;
     if (name == "oracle") return kMethodOracle;
-    throw std::invalid_argument("--method " + name + ": unknown method (known: cosine, env, brdf, mis, ris, srbf, oracle)");
+    if (name == "brdf-srbf") return kMethodBrdfSrbf;
+    throw std::invalid_argument("--method " + name +
+                                ": unknown method (known: cosine, env, brdf, mis, ris, srbf, brdf-srbf, oracle)");
+}
+
+bool needsSrbfLobes(const RenderOptions& options) {
+    return (options.method == kMethodSrbf || options.method == kMethodBrdfSrbf) && options.aov == kAovNone;
 }
 
 std::uint32_t heuristicFromName(const std::string& name) {
@@ -98,8 +104,8 @@ double Renderer::renderPass(gpu::Buffer& accum, const RenderOptions& options, st
                             std::uint32_t samples) {
     const scene::Camera& cam = scene_.camera;
     if (samples == 0) throw std::invalid_argument("a render pass needs at least 1 sample");
-    if (options.method == kMethodSrbf && options.aov == kAovNone && scene_.envLobeCount == 0)
-        throw std::invalid_argument("--method srbf needs fitted SRBF lobes (setSrbfLobes)");
+    if (needsSrbfLobes(options) && scene_.envLobeCount == 0)
+        throw std::invalid_argument("--method srbf and brdf-srbf need fitted SRBF lobes (setSrbfLobes)");
     for (std::uint32_t k : {options.risCandidates, options.oracleCandidates})
         if (k < 2 || k % 2 != 0 || k > kMaxRisCandidates)
             throw std::invalid_argument("RIS candidates must be even, 2 to " + std::to_string(kMaxRisCandidates) + " (got " +
@@ -119,8 +125,7 @@ double Renderer::renderPass(gpu::Buffer& accum, const RenderOptions& options, st
 io::Image Renderer::render(const RenderOptions& options, RenderStats* stats) {
     const scene::Camera& cam = scene_.camera;
     if (options.spp == 0) throw std::invalid_argument("--spp must be at least 1");
-    if (options.method == kMethodSrbf && scene_.envLobeCount == 0)
-        throw std::invalid_argument("--method srbf needs fitted SRBF lobes (setSrbfLobes)");
+
     const std::size_t pixels = std::size_t(cam.width) * std::size_t(cam.height);
     gpu::Buffer accum = createAccumulation();
 

@@ -17,11 +17,14 @@ struct RenderStats {
     std::uint64_t droppedSamples = 0;  // non-finite samples replaced by 0
 };
 
-// Names for the command line: methods "cosine", "env", "brdf", "mis", "ris", "srbf", "oracle"; AOVs "normal", "depth",
+// Names for the command line: methods "cosine", "env", "brdf", "mis", "ris", "srbf", "brdf-srbf", "oracle"; AOVs "normal", "depth",
 // "primitive"; heuristics "balance", "power". Throw on others.
 std::uint32_t methodFromName(const std::string& name);
 std::uint32_t aovFromName(const std::string& name);
 std::uint32_t heuristicFromName(const std::string& name);
+
+// Whether rendering with these options needs the fitted SRBF lobes (setSrbfLobes).
+bool needsSrbfLobes(const RenderOptions& options);
 
 class Renderer {
 public:
