@@ -7,7 +7,6 @@
 // without compensation).
 // --csv writes every run.
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -22,6 +21,7 @@
 #include "commands.h"
 #include "gpu/context.h"
 #include "io/image.h"
+#include "io/image_compare.h"
 #include "render/prepared_scene.h"
 #include "render/renderer.h"
 #include "render_args.h"
@@ -123,7 +123,7 @@ Errors measure(const io::Image& x, const io::Image& ref, const std::vector<bool>
                 finite = false;
                 continue;
             }
-            rel += (a - r) * (a - r) / (r * r + 1e-2);
+            rel += (a - r) * (a - r) / (r * r + io::kRelMseEpsilon);
             sumSq += (a - r) * (a - r);
             e.maxAbs = std::max(e.maxAbs, std::abs(a - r));
         }
@@ -157,30 +157,6 @@ struct Run {
     double gpuMs = 0.0, wallMs = 0.0;
     Errors err;
 };
-
-// Renders passes of options.sppPerPass until `spp` samples, or (spp == 0) until the passes'
-// GPU time reaches budgetMs; returns the image and fills run's spp and times.
-io::Image renderRun(render::Renderer& renderer, const render::RenderOptions& options, std::uint32_t spp, double budgetMs,
-                    const scene::Camera& cam, Run& run) {
-    gpu::Buffer accum = renderer.createAccumulation();
-    const auto start = std::chrono::steady_clock::now();
-    std::uint32_t done = 0;
-    double gpuMs = 0.0;
-    while (spp > 0 ? done < spp : gpuMs < budgetMs) {
-        const std::uint32_t n = spp > 0 ? std::min(options.sppPerPass, spp - done) : options.sppPerPass;
-        gpuMs += renderer.renderPass(accum, options, done, n);
-        done += n;
-    }
-    const std::size_t pixels = std::size_t(cam.width) * cam.height;
-    const std::vector<glm::vec4> sums = accum.download<glm::vec4>(pixels);
-    run.wallMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
-    run.gpuMs = gpuMs;
-    run.spp = done;
-    io::Image image(cam.width, cam.height);
-    for (std::size_t i = 0; i < pixels; ++i)
-        for (int c = 0; c < 3; ++c) image.rgb[3 * i + c] = sums[i][c] / float(done);
-    return image;
-}
 
 // The work one sample of a method does at a shading point, by construction of its code (at
 // most: samples below the horizon or of zero value skip their shadow ray).
@@ -325,7 +301,6 @@ void addBenchMethods(CLI::App& app) {
         }
 
         Reference ref;
-        const scene::Camera camera = cam;
         if (!args->reference.empty()) {
             const std::vector<std::string> halves = splitList(args->reference);
             if (halves.size() != 2) throw std::invalid_argument("--reference takes two EXRs, A.exr,B.exr");
@@ -359,7 +334,7 @@ void addBenchMethods(CLI::App& app) {
         for (std::size_t i = 0; i < ref.mean.rgb.size(); ++i) {
             const double a = ref.halfA.rgb[i], b = ref.halfB.rgb[i], r = 0.5 * (a + b);
             ref.mean.rgb[i] = float(r);
-            noise += 0.25 * (a - b) * (a - b) / (r * r + 1e-2);
+            noise += 0.25 * (a - b) * (a - b) / (r * r + io::kRelMseEpsilon);
         }
         ref.noiseRelMse = noise / double(ref.mean.rgb.size());
         std::printf("reference noise (relMSE of the mean of the halves, estimated from their difference): %.3g, "
@@ -395,15 +370,19 @@ void addBenchMethods(CLI::App& app) {
             std::printf("  %-16s per sample: %s\n", v.name.c_str(), workPerSample(v.options, common.fit.brdfLobes).c_str());
 
         std::vector<Run> runs;
+        // One render of a variant: `spp` samples, or (budgetMs > 0) as many as fit in that GPU time.
+        auto measureRun = [&](const Variant& v, const char* mode, std::uint32_t seed, std::uint32_t spp, double budgetMs) {
+            render::RenderOptions o = v.options;
+            o.seed = seed;
+            o.spp = spp;
+            o.gpuBudgetMs = budgetMs;
+            render::RenderStats st;
+            const io::Image image = renderer.render(o, &st);
+            runs.push_back(Run{v.name, mode, seed, st.spp, st.gpuMs, st.wallMs, measure(image, ref.mean, shadow)});
+        };
         for (std::uint32_t seed = 1; seed <= args->seeds; ++seed)
             for (std::uint32_t spp : levels)
-                for (const Variant& v : variants) {
-                    Run run{v.name, "spp", seed};
-                    render::RenderOptions o = v.options;
-                    o.seed = seed;
-                    run.err = measure(renderRun(renderer, o, spp, 0.0, camera, run), ref.mean, shadow);
-                    runs.push_back(run);
-                }
+                for (const Variant& v : variants) measureRun(v, "spp", seed, spp, 0.0);
         auto select = [&](const std::string& method, const std::string& mode, std::uint32_t spp) {
             std::vector<const Run*> out;
             for (const Run& r : runs)
@@ -419,13 +398,7 @@ void addBenchMethods(CLI::App& app) {
                 }
         if (budget > 0.0)
             for (std::uint32_t seed = 1; seed <= args->seeds; ++seed)
-                for (const Variant& v : variants) {
-                    Run run{v.name, "time", seed};
-                    render::RenderOptions o = v.options;
-                    o.seed = seed;
-                    run.err = measure(renderRun(renderer, o, 0, budget, camera, run), ref.mean, shadow);
-                    runs.push_back(run);
-                }
+                for (const Variant& v : variants) measureRun(v, "time", seed, 1, budget);
 
         auto table = [&](const std::string& mode, std::uint32_t spp) {
             std::map<std::string, Summary> sums;

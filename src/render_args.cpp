@@ -21,8 +21,8 @@ void addRenderArgs(CLI::App* cmd, RenderArgs& args, bool withMethod) {
     }
     cmd->add_option("--heuristic", args.heuristic, "MIS heuristic: balance or power")->capture_default_str();
     cmd->add_flag("--mis-compensation", args.misCompensation,
-                  "mis, ris: draw env samples from max(0, L - mean L) (Karlik et al. 2019, as pbrt-v4), leaving dim "
-                  "light to BRDF sampling");
+                  "mis, brdf-srbf, ris: draw env samples from max(0, L - mean L) (Karlik et al. 2019, as pbrt-v4), "
+                  "leaving dim light to BRDF sampling");
     cmd->add_option("--seed", args.seed, "Random seed")->capture_default_str();
     cmd->add_option("--candidates", args.candidates, "ris, srbf (ris technique): candidates per sample (K, even)")
         ->capture_default_str()

@@ -84,6 +84,11 @@ SRBF_FN vec3 envFromMap(EnvMapGpu e, vec3 d) {
     return d.x * vec3(e.toMap0) + d.y * vec3(e.toMap1) + d.z * vec3(e.toMap2);
 }
 
+// The texel (x, y) of map e at lat-long position uv.
+SRBF_FN uvec2 envCell(EnvMapGpu e, vec2 uv) {
+    return uvec2(min(uint(uv.x * float(e.extent.y)), e.extent.y - 1u), min(uint(uv.y * float(e.extent.z)), e.extent.z - 1u));
+}
+
 // Radiance arriving from direction w (unit, world space): the sum of every map, each looked
 // up piecewise-constant (nearest texel), which is what env importance sampling integrates.
 SRBF_FN vec3 envRadiance(SCENE_PARAM uint count, vec3 w) {
@@ -91,9 +96,8 @@ SRBF_FN vec3 envRadiance(SCENE_PARAM uint count, vec3 w) {
     for (uint m = 0u; m < count; ++m) {
         EnvMapGpu e = SCENE_ENVMAP(m);
         vec2 uv = directionToLatlong(envToMap(e, w));
-        uint x = min(uint(uv.x * float(e.extent.y)), e.extent.y - 1u);
-        uint y = min(uint(uv.y * float(e.extent.z)), e.extent.z - 1u);
-        radiance += e.scale.x * vec3(SCENE_ENV_TEXEL(e.extent.x + y * e.extent.y + x));
+        uvec2 c = envCell(e, uv);
+        radiance += e.scale.x * vec3(SCENE_ENV_TEXEL(e.extent.x + c.y * e.extent.y + c.x));
     }
     return radiance;
 }
@@ -114,9 +118,8 @@ SRBF_FN float pdfEnv(SCENE_PARAM uint count, bool compensated, vec3 w) {
         float sinTheta = sqrt(d.x * d.x + d.z * d.z);
         if (sinTheta <= 0.0f) continue;
         vec2 uv = directionToLatlong(d);
-        uint x = min(uint(uv.x * float(e.extent.y)), e.extent.y - 1u);
-        uint y = min(uint(uv.y * float(e.extent.z)), e.extent.z - 1u);
-        float pdfUv = distPdfCell(SCENE_DIST envDistOffset(e, compensated), e.extent.y, e.extent.z, x, y);
+        uvec2 c = envCell(e, uv);
+        float pdfUv = distPdfCell(SCENE_DIST envDistOffset(e, compensated), e.extent.y, e.extent.z, c.x, c.y);
         pdf += e.scale.y * latlongPdfToSolidAngle(pdfUv, sinTheta);
     }
     return pdf;
@@ -131,14 +134,13 @@ SRBF_FN vec3 envRadiancePdfs(SCENE_PARAM uint count, vec3 w, OUT(vec2) pdfs) {
         EnvMapGpu e = SCENE_ENVMAP(m);
         vec3 d = envToMap(e, w);
         vec2 uv = directionToLatlong(d);
-        uint x = min(uint(uv.x * float(e.extent.y)), e.extent.y - 1u);
-        uint y = min(uint(uv.y * float(e.extent.z)), e.extent.z - 1u);
-        radiance += e.scale.x * vec3(SCENE_ENV_TEXEL(e.extent.x + y * e.extent.y + x));
+        uvec2 c = envCell(e, uv);
+        radiance += e.scale.x * vec3(SCENE_ENV_TEXEL(e.extent.x + c.y * e.extent.y + c.x));
         float sinTheta = sqrt(d.x * d.x + d.z * d.z);
         if (e.scale.y > 0.0f && sinTheta > 0.0f) {
-            vec2 pdfUv = vec2(distPdfCell(SCENE_DIST e.extent.w, e.extent.y, e.extent.z, x, y),
-                              distPdfCell(SCENE_DIST e.sampling.x, e.extent.y, e.extent.z, x, y));
-            pdfs += e.scale.y * pdfUv / (2.0f * kPi * kPi * sinTheta);
+            vec2 pdfUv = vec2(distPdfCell(SCENE_DIST e.extent.w, e.extent.y, e.extent.z, c.x, c.y),
+                              distPdfCell(SCENE_DIST e.sampling.x, e.extent.y, e.extent.z, c.x, c.y));
+            pdfs += e.scale.y * vec2(latlongPdfToSolidAngle(pdfUv.x, sinTheta), latlongPdfToSolidAngle(pdfUv.y, sinTheta));
         }
     }
     return radiance;
@@ -179,13 +181,14 @@ SRBF_FN bool sampleEnvRadiance(SCENE_PARAM uint count, bool compensated, vec3 u,
     float pdfUv;
     vec2 uv = distSample(SCENE_DIST envDistOffset(e, compensated), e.extent.y, e.extent.z, vec2(u.y, u.z), pdfUv);
     wi = envFromMap(e, latlongToDirection(uv));
-    uint x = min(uint(uv.x * float(e.extent.y)), e.extent.y - 1u);
-    uint y = min(uint(uv.y * float(e.extent.z)), e.extent.z - 1u);
-    L = e.scale.x * vec3(SCENE_ENV_TEXEL(e.extent.x + y * e.extent.y + x));
-    float other = distPdfCell(SCENE_DIST envDistOffset(e, !compensated), e.extent.y, e.extent.z, x, y);
+    uvec2 c = envCell(e, uv);
+    L = e.scale.x * vec3(SCENE_ENV_TEXEL(e.extent.x + c.y * e.extent.y + c.x));
+    float other = distPdfCell(SCENE_DIST envDistOffset(e, !compensated), e.extent.y, e.extent.z, c.x, c.y);
     float sinTheta = sin(kPi * uv.y);
-    if (sinTheta > 0.0f)
-        pdfs = e.scale.y * (compensated ? vec2(other, pdfUv) : vec2(pdfUv, other)) / (2.0f * kPi * kPi * sinTheta);
+    if (sinTheta > 0.0f) {
+        vec2 pdfsUv = compensated ? vec2(other, pdfUv) : vec2(pdfUv, other);
+        pdfs = e.scale.y * vec2(latlongPdfToSolidAngle(pdfsUv.x, sinTheta), latlongPdfToSolidAngle(pdfsUv.y, sinTheta));
+    }
     return true;
 }
 
@@ -774,6 +777,12 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
         (m.kind.x == kMaterialLambert ||
          brdfBinMaxSharpness(SCENE_ARG m, wo, pc.options2.y) < uintBitsToFloat(pc.options3.w)))
         method = kMethodMis;
+    // mis and brdf-srbf differ only in their BRDF technique: the table (a Lambert's cosine), or
+    // the fitted lobes (the paper's SRBF-based BRDF importance sampling).
+    bool lobeBrdf = method == kMethodBrdfSrbf;
+    if (lobeBrdf) method = kMethodMis;
+    RisShading brdfTechnique =
+        risShading(SCENE_ARG s, m, wo, kRisTargetTrue, lobeBrdf ? kRisProposalSrbf : kRisProposalTable, pc.options2.y, 0u);
     // Each technique draws wi, and the sample adds f cos L V / pdf times its MIS weight
     // (1 when the technique is used alone). The true BRDF and the true radiance are always
     // evaluated; the pdfs only shape where samples go.
@@ -792,7 +801,7 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
             vec3 f = materialEval(SCENE_ARG m, wiL, wo);
             if (wiL.z > 0.0f && dot(wi, s.ng) > 0.0f && (f.x > 0.0f || f.y > 0.0f || f.z > 0.0f) &&
                 (!shadows || !occluded(SCENE_ARG s, wi))) {
-                float weight = method == kMethodMis ? misWeight(heuristic, pdfE, materialPdf(SCENE_ARG m, wiL, wo)) : 1.0f;
+                float weight = method == kMethodMis ? misWeight(heuristic, pdfE, risBrdfPdf(SCENE_ARG brdfTechnique, wiL)) : 1.0f;
                 result += weight * f * wiL.z * envRadiance(SCENE_ARG envCount, wi) / pdfE;
             }
         }
@@ -853,32 +862,12 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
         }
     }
 #endif
-    if (method == kMethodBrdfSrbf && wo.z > 0.0f) {
-        // SRBF-based BRDF importance sampling, the paper's comparison: the fitted lobes as the
-        // BRDF technique (a Lambert's cosine), one sample of it and one env sample, MIS.
-        RisShading r = risShading(SCENE_ARG s, m, wo, kRisTargetTrue, kRisProposalSrbf, pc.options2.y, 0u);
-        vec3 wi;
-        float pdfE;
-        if (sampleEnv(SCENE_ARG envCount, false, vec3(jitter.z, jitter.w, u2.x), wi, pdfE)) {
-            vec3 wiL = frameToLocal(s.ns, wi);
-            vec3 f = materialEval(SCENE_ARG m, wiL, wo);
-            if (wiL.z > 0.0f && dot(wi, s.ng) > 0.0f && (f.x > 0.0f || f.y > 0.0f || f.z > 0.0f) &&
-                !occluded(SCENE_ARG s, wi))
-                result += misWeight(heuristic, pdfE, risBrdfPdf(SCENE_ARG r, wiL)) * f * wiL.z *
-                          envRadiance(SCENE_ARG envCount, wi) / pdfE;
-        }
-        vec3 wbL = risBrdfSample(SCENE_ARG r, vec3(u2.y, u2.z, u2.w));
-        vec3 wb = frameToWorld(s.ns, wbL);
-        float pdfB = risBrdfPdf(SCENE_ARG r, wbL);
-        if (wbL.z > 0.0f && pdfB > 0.0f && dot(wb, s.ng) > 0.0f && !occluded(SCENE_ARG s, wb))
-            result += misWeight(heuristic, pdfB, pdfEnv(SCENE_ARG envCount, false, wb)) *
-                      materialEval(SCENE_ARG m, wbL, wo) * wbL.z * envRadiance(SCENE_ARG envCount, wb) / pdfB;
-    }
     if (method == kMethodBrdf || method == kMethodMis) {
-        vec3 wiL = materialSample(SCENE_ARG m, wo, vec3(u2.y, u2.z, u2.w));
+        vec3 wiL = risBrdfSample(SCENE_ARG brdfTechnique, vec3(u2.y, u2.z, u2.w));
         vec3 wi = frameToWorld(s.ns, wiL);
-        float pdfB = materialPdf(SCENE_ARG m, wiL, wo);
-        if (pdfB > 0.0f && dot(wi, s.ng) > 0.0f && (!shadows || !occluded(SCENE_ARG s, wi))) {
+        float pdfB = risBrdfPdf(SCENE_ARG brdfTechnique, wiL);
+        // (The lobes can sample below the horizon, where the table's pdf is 0.)
+        if (wo.z > 0.0f && wiL.z > 0.0f && pdfB > 0.0f && dot(wi, s.ng) > 0.0f && (!shadows || !occluded(SCENE_ARG s, wi))) {
             float weight = method == kMethodMis ? misWeight(heuristic, pdfB, pdfEnv(SCENE_ARG envCount, compensated, wi)) : 1.0f;
             result += weight * materialEval(SCENE_ARG m, wiL, wo) * wiL.z * envRadiance(SCENE_ARG envCount, wi) / pdfB;
         }

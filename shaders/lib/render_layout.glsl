@@ -74,7 +74,7 @@ const float kSrbfEnvShare = 0.75f;
 const float kSrbfMinBrdfSharpness = 20.0f;
 // RenderPush.options2.w bits.
 const uint kFlagEnvLobesSorted = 1u;    // env lobes in decreasing sgLogIntegralBound (buildProductsCulled)
-const uint kFlagMisCompensation = 2u;   // mis: env sampling from the MIS-compensated distributions
+const uint kFlagMisCompensation = 2u;   // mis, brdf-srbf: env sampling from the MIS-compensated distributions
 const uint kFlagNoShadows = 4u;         // env, brdf, mis: no shadow rays (the unshadowed image, for the benchmark)
 const uint kFlagBroadToMis = 8u;        // ris: mis where the BRDF is broad (renderSample; srbf's ris technique)
 const uint kHeuristicBalance = 0u;

@@ -37,8 +37,9 @@ struct RenderOptions {
     std::uint32_t spp = 16;
     std::uint32_t sppPerPass = 4;  // samples per dispatch; keeps each dispatch short
     std::uint32_t seed = 0;
+    double gpuBudgetMs = 0.0;      // > 0: passes until their GPU time reaches this (at least one), not spp
     std::uint32_t heuristic = kHeuristicPower;  // for kMethodMis and kMethodSrbf
-    bool misCompensation = false;  // kMethodMis, kMethodRis: env samples from the compensated distributions
+    bool misCompensation = false;  // mis, brdf-srbf, ris: env samples from the compensated distributions
     bool noShadows = false;        // kMethodEnv, kMethodBrdf, kMethodMis: the unshadowed image
     std::uint32_t keepProducts = 8;             // n of kMethodSrbf, at most kMaxKeptProducts
     // kMethodSrbf: the paper's product lobes (kSrbfProducts) or RIS whose target is the fitted

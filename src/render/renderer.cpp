@@ -131,10 +131,16 @@ io::Image Renderer::render(const RenderOptions& options, RenderStats* stats) {
 
     const auto start = std::chrono::steady_clock::now();
     RenderStats s;
-    const std::uint32_t total = options.aov != kAovNone ? 1u : options.spp;
-    const std::uint32_t perPass = std::max(1u, std::min(options.sppPerPass, total));
-    for (std::uint32_t first = 0; first < total; first += perPass)
-        s.gpuMs += renderPass(accum, options, first, std::min(perPass, total - first));
+    const bool budget = options.gpuBudgetMs > 0.0 && options.aov == kAovNone;
+    const std::uint32_t target = options.aov != kAovNone ? 1u : options.spp;
+    const std::uint32_t perPass = budget ? std::max(1u, options.sppPerPass) : std::max(1u, std::min(options.sppPerPass, target));
+    std::uint32_t total = 0;
+    while (budget ? s.gpuMs < options.gpuBudgetMs : total < target) {
+        const std::uint32_t n = budget ? perPass : std::min(perPass, target - total);
+        s.gpuMs += renderPass(accum, options, total, n);
+        total += n;
+    }
+    s.spp = total;
     std::vector<glm::vec4> sums = accum.download<glm::vec4>(pixels);
     s.wallMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
 

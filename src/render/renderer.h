@@ -15,6 +15,7 @@ struct RenderStats {
     double gpuMs = 0.0;   // sum of the passes' GPU time
     double wallMs = 0.0;  // including submission and waits
     std::uint64_t droppedSamples = 0;  // non-finite samples replaced by 0
+    std::uint32_t spp = 0;             // samples per pixel rendered (with a GPU budget: as many as fit)
 };
 
 // Names for the command line: methods "cosine", "env", "brdf", "mis", "ris", "srbf", "brdf-srbf", "oracle"; AOVs "normal", "depth",
