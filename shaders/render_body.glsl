@@ -21,6 +21,10 @@ SgLobeGpu lobeFetch(uint i) {
 }
 vec3 brdfTableFetch(uint i) { return vec3(brdfTexels[3u * i], brdfTexels[3u * i + 1u], brdfTexels[3u * i + 2u]); }
 layout(std430, binding = 6) buffer Accum { vec4 accum[]; };  // rgb sum, number of dropped non-finite samples
+// How far each pixel got in this pass (renderPixelPass) and how many pixels did not finish, or
+// made no progress at all in this dispatch; the host dispatches the pass again (kFlagResumePass)
+// until every pixel has all its samples.
+layout(std430, binding = 10) buffer Progress { uint incomplete; uint stuck; uint pad0; uint pad1; uint done[]; };
 #include "lib/integrator.glsl"
 
 layout(local_size_x = 8, local_size_y = 8) in;
@@ -29,8 +33,19 @@ layout(push_constant) uniform Push { RenderPush pc; };
 void main() {
     uvec2 pixel = gl_GlobalInvocationID.xy;
     if (pixel.x >= pc.image.x || pixel.y >= pc.image.y) return;
-    vec4 sum = renderPixelPass(pc, pixel);
     uint i = pixel.y * pc.image.x + pixel.x;
-    if (pc.options.y != kAovNone) accum[i] = sum / float(pc.image.w);
-    else accum[i] += sum;
+    uint first = (pc.options2.w & kFlagResumePass) != 0u ? done[i] : 0u;
+    if (first >= pc.image.w) return;
+    uint last;
+    vec4 sum = renderPixelPass(pc, pixel, first, last);
+    done[i] = last;
+    if (last < pc.image.w) {
+        atomicAdd(incomplete, 1u);
+        if (last == first) atomicAdd(stuck, 1u);
+    }
+    if (pc.options.y != kAovNone) {
+        if (last == pc.image.w) accum[i] = sum / float(pc.image.w);
+    } else {
+        accum[i] += sum;
+    }
 }

@@ -164,8 +164,10 @@ TEST_F(RenderTest, GpuMatchesCpuReference) {
                 // The same passes as the GPU (2 samples each: the SRBF product set is shared
                 // within a pass).
                 vec4 sum(0.0f);
-                for (std::uint32_t k = 0; k < spp; k += 2)
-                    sum += renderPixelPass(view, render::makeRenderPush(prepared, options, k, 2), uvec2(x, y));
+                for (std::uint32_t k = 0; k < spp; k += 2) {
+                    std::uint32_t done = 0;
+                    sum += renderPixelPass(view, render::makeRenderPush(prepared, options, k, 2), uvec2(x, y), 0u, done);
+                }
                 const float* g = gpuImg.texel(x, y);
                 double e = 0.0;
                 for (int c = 0; c < 3; ++c) {
@@ -190,6 +192,37 @@ TEST_F(RenderTest, GpuMatchesCpuReference) {
                            (method == kMethodSrbf && tc.srbfTechnique == kSrbfRis);
         EXPECT_LE(differing, flips ? pixels / 256 : 0) << "method " << method;
         EXPECT_NEAR(meanGpu, meanCpu, 1e-4 * meanCpu) << "method " << method;
+    }
+}
+
+TEST_F(RenderTest, ImageDoesNotDependOnThePassSize) {
+    // lavapipe stops a shader invocation's loops after 65,535 iterations in all: one pass of
+    // thousands of samples runs past it, and the renderer must resume the pixels it cut short
+    // (it once darkened such images silently, to 0.47x at 2048 samples per pass). The same
+    // samples in passes of 4 and in one pass: equal up to float summation order (a sum of n
+    // floats in another order moves by at most about n x 2^-24 relative: 2.4e-4 at 4096).
+    const auto env = writeEnv("pass.exr", 32, 16, [](vec3 d, int, int) {
+        return dot(d, normalize(vec3(1.0f, 1.0f, 0.5f))) > 0.9f ? vec3(20.0f) : vec3(0.3f);
+    });
+    const render::PreparedScene prepared = render::prepareScene(sphereScene(env, vec3(0.7f), 12));
+    render::Renderer renderer(test::gpuContext(), prepared);
+    const bool lavapipe = test::gpuContext().info().name.find("llvmpipe") != std::string::npos;
+    for (const std::uint32_t method : {kMethodMis, kMethodOracle}) {
+        const std::uint32_t spp = method == kMethodMis ? 4096 : 512;
+        render::RenderOptions options{.method = method, .spp = spp, .sppPerPass = 4, .oracleCandidates = 16};
+        const io::Image small = renderer.render(options);
+        options.sppPerPass = spp;
+        render::RenderStats stats;
+        const io::Image one = renderer.render(options, &stats);
+        if (lavapipe) {
+            EXPECT_GT(stats.resumedDispatches, 0u) << "method " << method << ": the pass was not cut short";
+        }
+        double worst = 0.0;
+        for (std::size_t i = 0; i < small.rgb.size(); ++i)
+            worst = std::max(worst, std::abs(double(one.rgb[i]) - small.rgb[i]) / std::max(double(small.rgb[i]), 1e-3));
+        std::printf("method %u: %u resumed dispatches; worst relative difference %.3g\n", method,
+                    stats.resumedDispatches, worst);
+        EXPECT_LT(worst, 1e-4) << "method " << method;
     }
 }
 

@@ -876,15 +876,35 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
     return finite ? vec4(result, 0.0f) : vec4(0.0f, 0.0f, 0.0f, 1.0f);
 }
 
-// The sum of the pass's samples pc.image.z .. pc.image.z + pc.image.w - 1 of one pixel.
-SRBF_FN vec4 renderPixelPass(SCENE_PARAM RenderPush pc, uvec2 pixel) {
+// lavapipe (llvmpipe) silently ends every loop of a shader invocation once that invocation has
+// run 65,535 loop iterations in all (gallivm's LP_MAX_TGSI_LOOP_ITERATIONS); a sample during
+// which that happens is wrong (rays stop short), and the samples after it never run. This loop
+// of `two` (= 2, passed in so that no compiler unrolls it) iterations completes only while the
+// budget lasts; on the CPU and on other drivers it always does.
+SRBF_FN bool loopBudgetLeft(uint two) {
+    uint n = 0u;
+    for (uint i = 0u; i < two; ++i) ++n;
+    return n == two;
+}
+
+// The sum of samples pc.image.z + first .. pc.image.z + pc.image.w - 1 of one pixel, up to the
+// first sample that ran out of loop budget (see loopBudgetLeft): `done` is the index within the
+// pass after the last sample summed, pc.image.w when all were.
+SRBF_FN vec4 renderPixelPass(SCENE_PARAM RenderPush pc, uvec2 pixel, uint first, OUT(uint) done) {
 #if SRBF_PRODUCTS
     ProductSet products;
     products.count = 0u;
     uint productsMaterial = 0xffffffffu;
 #endif
+    uint two = 2u + (pc.image.w >> 31u);
     vec4 sum = vec4(0.0f);
-    for (uint k = 0u; k < pc.image.w; ++k) sum += renderSample(SCENE_ARG pc, pixel, pc.image.z + k PRODUCTS_ARG);
+    done = first;
+    for (uint k = first; k < pc.image.w; ++k) {
+        vec4 value = renderSample(SCENE_ARG pc, pixel, pc.image.z + k PRODUCTS_ARG);
+        if (!loopBudgetLeft(two)) break;
+        sum += value;
+        done = k + 1u;
+    }
     return sum;
 }
 

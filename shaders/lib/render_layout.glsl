@@ -77,6 +77,7 @@ const uint kFlagEnvLobesSorted = 1u;    // env lobes in decreasing sgLogIntegral
 const uint kFlagMisCompensation = 2u;   // mis, brdf-srbf: env sampling from the MIS-compensated distributions
 const uint kFlagNoShadows = 4u;         // env, brdf, mis: no shadow rays (the unshadowed image, for the benchmark)
 const uint kFlagBroadToMis = 8u;        // ris: mis where the BRDF is broad (renderSample; srbf's ris technique)
+const uint kFlagResumePass = 16u;       // the pass's samples resume at each pixel's progress (render_body.glsl)
 const uint kHeuristicBalance = 0u;
 const uint kHeuristicPower = 1u;
 const uint kAovNone = 0u;

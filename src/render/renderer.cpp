@@ -24,11 +24,16 @@ gpu::Buffer storage(gpu::Context& ctx, const std::vector<T>& items) {
     return gpu::Buffer::storage(ctx, std::span<const T>(items));
 }
 
-// Bindings 0..9 of render.comp and render_srbf.comp (render_body.glsl), in order.
+// Bindings 0..10 of render.comp and render_srbf.comp (render_body.glsl), in order.
 std::vector<VkDescriptorType> renderBindings() {
     const VkDescriptorType texel = VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER, storage = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
-    return {texel, texel, storage, storage, texel, storage, storage, storage, storage, texel};
+    return {texel, texel, storage, storage, texel, storage, storage, storage, storage, texel, storage};
 }
+
+// The head of render_body.glsl's Progress buffer (a done count per pixel follows).
+struct ProgressHead {
+    std::uint32_t incomplete, stuck, pad0, pad1;
+};
 
 }  // namespace
 
@@ -114,12 +119,31 @@ double Renderer::renderPass(gpu::Buffer& accum, const RenderOptions& options, st
         if (picks < 1 || picks > 2) throw std::invalid_argument("RIS picks must be 1 or 2 (got " + std::to_string(picks) + ")");
     if (accum.size() != std::size_t(cam.width) * std::size_t(cam.height) * sizeof(glm::vec4))
         throw std::invalid_argument("renderPass: the accumulation buffer does not match the camera's size");
-    const gpu::Buffer* buffers[] = {&nodes_, &tris_, &attrs_, &materials_, &envTexels_, &envmaps_, &accum, &dist_, &brdfTexels_, &lobes_};
-    const RenderPush pc = makeRenderPush(scene_, options, firstSample, samples);
+    const std::size_t pixels = std::size_t(cam.width) * std::size_t(cam.height);
+    const VkDeviceSize progressBytes = sizeof(ProgressHead) + pixels * sizeof(std::uint32_t);
+    if (progress_.size() != progressBytes) progress_ = gpu::Buffer(context_, progressBytes, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+    const gpu::Buffer* buffers[] = {&nodes_, &tris_, &attrs_, &materials_, &envTexels_, &envmaps_, &accum, &dist_, &brdfTexels_, &lobes_, &progress_};
+    RenderPush pc = makeRenderPush(scene_, options, firstSample, samples);
     const bool products = options.method == kMethodSrbf && options.srbfTechnique == kSrbfProducts && options.aov == kAovNone;
     gpu::Kernel& kernel = products ? srbfKernel_ : kernel_;
-    return kernel.run(buffers, gpu::groupsFor(std::uint64_t(cam.width), kRenderGroupSize),
-                      gpu::groupsFor(std::uint64_t(cam.height), kRenderGroupSize), 1, &pc, sizeof(pc));
+    // lavapipe ends a shader invocation's loops after 65,535 iterations in all; the pixels that
+    // ran out keep the samples they finished, and dispatching again resumes them (render_body.glsl).
+    double ms = 0.0;
+    for (;;) {
+        const ProgressHead zero{};
+        progress_.upload(&zero, sizeof(zero));
+        ms += kernel.run(buffers, gpu::groupsFor(std::uint64_t(cam.width), kRenderGroupSize),
+                         gpu::groupsFor(std::uint64_t(cam.height), kRenderGroupSize), 1, &pc, sizeof(pc));
+        ProgressHead head;
+        progress_.download(&head, sizeof(head));
+        if (head.incomplete == 0) return ms;
+        if (head.stuck > 0)
+            throw std::runtime_error("one sample needs more loop iterations than this Vulkan driver runs per shader "
+                                     "invocation (lavapipe: 65,535) at " + std::to_string(head.stuck) +
+                                     " pixels; the scene or the method's settings are too heavy for it");
+        pc.options2.w |= kFlagResumePass;
+        ++resumedDispatches_;
+    }
 }
 
 io::Image Renderer::render(const RenderOptions& options, RenderStats* stats) {
@@ -131,6 +155,7 @@ io::Image Renderer::render(const RenderOptions& options, RenderStats* stats) {
 
     const auto start = std::chrono::steady_clock::now();
     RenderStats s;
+    const std::uint32_t resumedBefore = resumedDispatches_;
     const bool budget = options.gpuBudgetMs > 0.0 && options.aov == kAovNone;
     const std::uint32_t target = options.aov != kAovNone ? 1u : options.spp;
     const std::uint32_t perPass = budget ? std::max(1u, options.sppPerPass) : std::max(1u, std::min(options.sppPerPass, target));
@@ -141,6 +166,7 @@ io::Image Renderer::render(const RenderOptions& options, RenderStats* stats) {
         total += n;
     }
     s.spp = total;
+    s.resumedDispatches = resumedDispatches_ - resumedBefore;
     std::vector<glm::vec4> sums = accum.download<glm::vec4>(pixels);
     s.wallMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
 

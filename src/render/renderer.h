@@ -16,6 +16,7 @@ struct RenderStats {
     double wallMs = 0.0;  // including submission and waits
     std::uint64_t droppedSamples = 0;  // non-finite samples replaced by 0
     std::uint32_t spp = 0;             // samples per pixel rendered (with a GPU budget: as many as fit)
+    std::uint32_t resumedDispatches = 0;  // extra dispatches for passes the driver's loop limit cut short
 };
 
 // Names for the command line: methods "cosine", "env", "brdf", "mis", "ris", "srbf", "brdf-srbf", "oracle"; AOVs "normal", "depth",
@@ -37,9 +38,10 @@ public:
     // render() is these two and a readback. createAccumulation: a zeroed buffer of one vec4 per
     // pixel of the camera (rgb sum, w: dropped non-finite samples). renderPass: adds samples
     // firstSample .. firstSample + samples - 1 into it (an AOV pass overwrites it with the AOV),
-    // in one dispatch, and waits; returns its GPU time in ms. The scene's camera is read at
-    // every pass, so a caller that owns the PreparedScene may move it between passes (then
-    // clear the accumulation); its width and height must stay those of the buffer.
+    // in one dispatch (more where the driver's loop limit cuts it short), and waits; returns
+    // its GPU time in ms. The scene's camera is read at every pass, so a caller that owns the
+    // PreparedScene may move it between passes (then clear the accumulation); its width and
+    // height must stay those of the buffer.
     gpu::Buffer createAccumulation() const;
     double renderPass(gpu::Buffer& accum, const RenderOptions& options, std::uint32_t firstSample,
                       std::uint32_t samples);
@@ -48,6 +50,8 @@ private:
     gpu::Context& context_;
     const PreparedScene& scene_;
     gpu::Buffer nodes_, tris_, attrs_, materials_, envTexels_, envmaps_, dist_, brdfTexels_, lobes_;
+    gpu::Buffer progress_;    // render_body.glsl's Progress, sized to the camera at each pass
+    std::uint32_t resumedDispatches_ = 0;  // since construction (RenderStats)
     gpu::Kernel kernel_;      // every method but srbf, AOVs
     gpu::Kernel srbfKernel_;  // --method srbf with the paper's product lobes
 };
