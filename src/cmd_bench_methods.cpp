@@ -33,8 +33,8 @@ namespace {
 // A method as the benchmark names it: a --method name or one of the variants below, then
 // optionally "+pick2" (ris, srbf: two candidates kept per sample), then "+comp" or "+nocomp"
 // (MIS compensation for all env samples or none; srbf's default is a share,
-// --srbf-compensation) and
-// ":K" (the candidates of ris, srbf and oracle).
+// --srbf-compensation), ":K" (the candidates of ris, srbf and oracle) and "@SAMPLER" (its
+// --sampler).
 struct Variant {
     std::string name;
     render::RenderOptions options;
@@ -44,10 +44,14 @@ struct Variant {
 Variant makeVariant(const std::string& spec, const render::RenderOptions& base) {
     Variant v{spec, base};
     std::string name = spec;
+    if (const auto at = name.find('@'); at != std::string::npos) {
+        v.options.sampler = render::samplerFromName(name.substr(at + 1));
+        name.resize(at);
+    }
     int candidates = 0;
-    if (const auto colon = spec.find(':'); colon != std::string::npos) {
-        name = spec.substr(0, colon);
-        candidates = std::stoi(spec.substr(colon + 1));
+    if (const auto colon = name.find(':'); colon != std::string::npos) {
+        candidates = std::stoi(name.substr(colon + 1));
+        name.resize(colon);
     }
     std::optional<bool> compensated;
     for (const auto& [suffix, on] : {std::pair<std::string, bool>{"+comp", true}, {"+nocomp", false}})
@@ -250,7 +254,7 @@ void addBenchMethods(CLI::App& app) {
     cmd->add_option("--methods", args->methods,
                     "Comma-separated: any --method, mis-balance, srbf-products (the paper's product lobes with an env "
                     "share), srbf-paper (no env share, products everywhere, n = 16); NAME+comp / NAME+nocomp turn MIS "
-                    "compensation on / off (after an optional +pick2: two picks per sample), NAME:K sets ris/srbf/oracle candidates; the mis variants are the baselines")
+                    "compensation on / off (after an optional +pick2: two picks per sample), NAME:K sets ris/srbf/oracle candidates, NAME@SAMPLER its --sampler; the mis variants are the baselines")
         ->capture_default_str();
     cmd->add_option("--scale", args->scale, "Scale of the scene's image size (aspect kept)")
         ->capture_default_str()

@@ -23,6 +23,10 @@ void addRenderArgs(CLI::App* cmd, RenderArgs& args, bool withMethod) {
     cmd->add_flag("--mis-compensation", args.misCompensation,
                   "mis, brdf-srbf, ris: draw env samples from max(0, L - mean L) (Karlik et al. 2019, as pbrt-v4), "
                   "leaving dim light to BRDF sampling");
+    cmd->add_option("--sampler", args.sampler,
+                    "Where each sample's uniforms come from: sobol (Owen-scrambled Sobol', padded per dimension) or "
+                    "independent (hashed, uncorrelated)")
+        ->capture_default_str();
     cmd->add_option("--seed", args.seed, "Random seed")->capture_default_str();
     cmd->add_option("--candidates", args.candidates, "ris, srbf (ris technique): candidates per sample (K, even)")
         ->capture_default_str()
@@ -97,6 +101,7 @@ render::RenderOptions renderOptions(const RenderArgs& args) {
     options.method = render::methodFromName(args.method);
     options.aov = render::aovFromName(args.aov);
     options.heuristic = render::heuristicFromName(args.heuristic);
+    options.sampler = render::samplerFromName(args.sampler);
     options.keepProducts = args.keep;
     options.misCompensation = args.misCompensation;
     options.srbfTechnique = args.srbfTechnique == "products" ? kSrbfProducts : kSrbfRis;

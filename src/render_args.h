@@ -12,7 +12,7 @@
 namespace srbf::cli {
 
 struct RenderArgs {
-    std::string scene, method = "mis", heuristic = "power", aov, device, cache;
+    std::string scene, method = "mis", heuristic = "power", sampler = "sobol", aov, device, cache;
     std::string srbfTechnique = "ris", risTarget = "true", srbfTarget = "true", srbfProposal = "srbf", srbfBroad = "mis";
     std::uint32_t seed = 0, keep = 8, candidates = kRisDefaultCandidates, oracleCandidates = kOracleCandidates;
     std::uint32_t risPicks = 1, srbfPicks = kSrbfPicks;
@@ -21,7 +21,7 @@ struct RenderArgs {
     render::SrbfFitSettings fit;
 };
 
-// Adds the positional scene, --method and --aov (unless !withMethod), --heuristic, --seed, the technique options
+// Adds the positional scene, --method and --aov (unless !withMethod), --heuristic, --sampler, --seed, the technique options
 // (--candidates, --oracle-candidates, --srbf-technique, --keep, --srbf-env-share,
 // --srbf-min-sharpness), the srbf fit
 // options (--env-lobes, --env-max-error, --brdf-lobes, --brdf-bins, --cache, --no-cache),

@@ -249,7 +249,7 @@ TEST(Cli, RenderWritesExrAndPng) {
     for (const char* method : {"cosine", "env", "brdf", "mis", "ris", "oracle"}) {
         const fs::path out = dir / "out" / (std::string(method) + ".exr");
         const Result r = runSrbf({"render", scene.string(), "--out", out.string(), "--spp", "2", "--method", method,
-                                  "--validate"},
+                                  "--sampler", method == std::string("mis") ? "independent" : "sobol", "--validate"},
                                  dir);
         ASSERT_EQ(r.rc, 0) << r.err;
         const Image img = srbf::io::readImage(out);
@@ -326,6 +326,7 @@ TEST(Cli, RenderBadInputsFailWithoutOutput) {
     scene = writeScene(dir);
     expectFails({"render", scene.string(), "--out", out.string(), "--method", "magic"}, {"--method"});
     expectFails({"render", scene.string(), "--out", out.string(), "--aov", "albedo"}, {"--aov"});
+    expectFails({"render", scene.string(), "--out", out.string(), "--sampler", "halton"}, {"--sampler", "halton"});
     expectFails({"render", scene.string(), "--out", (dir / "x.png").string()}, {".exr"});
     expectFails({"render", scene.string(), "--out", out.string(), "--device", "no-such-device"}, {"no-such-device"});
 }

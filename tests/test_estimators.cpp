@@ -125,9 +125,10 @@ struct Case {
     std::uint32_t picks = 0;                    // of ris and srbf; 0: their defaults
 };
 
-// Renders every case on a tilted Lambert plane under `maps` and compares the image mean of each
-// channel with the reference integral: |z| <= 4, and the standard error must be below 0.5% of
-// the value (so that a 2% bias would show as at least 4 standard errors: the test's power).
+// Renders every case, with each sampler, on a tilted Lambert plane under `maps` and compares
+// the image mean of each channel with the reference integral: |z| <= 4, and the standard error
+// must be below 0.5% of the value (so that a 2% bias would show as at least 4 standard errors:
+// the test's power).
 // Hand-made SRBF lobes for kMethodSrbf (the estimator must be unbiased whatever the lobes):
 // a broad sky lobe and a sharp one towards `sun` (world), and per theta_o bin a lobe around
 // the mirror direction plus a broad one around the normal.
@@ -161,8 +162,9 @@ void checkUnbiased(const std::vector<io::Image>& images, const std::vector<scene
     double ref[3];
     for (int c = 0; c < 3; ++c) ref[c] = reference(images, refs, n, view, f, c);
     std::printf("reference radiance (%.5f, %.5f, %.5f)\n", ref[0], ref[1], ref[2]);
+    for (const std::uint32_t sampler : {kSamplerIndependent, kSamplerSobol})
     for (const Case& k : cases) {
-        render::RenderOptions options{.method = k.method, .spp = k.spp, .sppPerPass = 16, .seed = 7,
+        render::RenderOptions options{.method = k.method, .spp = k.spp, .sppPerPass = 16, .seed = 7, .sampler = sampler,
                                       .heuristic = k.heuristic, .misCompensation = k.misCompensation,
                                       .srbfTechnique = k.srbfTechnique, .risTarget = k.target,
                                       .srbfTarget = k.target, .srbfProposal = k.proposal, .oracleCandidates = 32};
@@ -183,19 +185,21 @@ void checkUnbiased(const std::vector<io::Image>& images, const std::vector<scene
             // Slack for fp32 accumulation and the reference's quadrature (both ~1e-6 relative).
             const double slack = 1e-5 * ref[c];
             const double z = std::max(0.0, std::abs(mean - ref[c]) - slack) / std::max(se, 1e-300);
-            std::printf("  %-12s channel %d: mean %.5f, standard error %.2e (%.3f%% of the value), |z| = %.2f\n",
-                        k.name, c, mean, se, 100.0 * se / ref[c], z);
-            EXPECT_LE(std::abs(z), 4.0) << k.name << " channel " << c;
-            EXPECT_LE(se, 0.005 * ref[c]) << k.name << ": too few samples for the test to have power";
+            const char* samplerName = sampler == kSamplerSobol ? "sobol" : "independent";
+            std::printf("  %-16s %-11s channel %d: mean %.5f, standard error %.2e (%.3f%% of the value), |z| = %.2f\n",
+                        k.name, samplerName, c, mean, se, 100.0 * se / ref[c], z);
+            EXPECT_LE(std::abs(z), 4.0) << k.name << " (" << samplerName << ") channel " << c;
+            EXPECT_LE(se, 0.005 * ref[c]) << k.name << " (" << samplerName << "): too few samples for the test to have power";
         }
     }
 }
 
 }  // namespace
 
-// Every pixel is an independent estimate of the same integral, so the image mean has a known
-// standard error. |z| <= 4 over the 99 (case, channel) pairs of these three tests fails a
-// correct estimator with probability < 7e-3.
+// Every pixel is an independent estimate of the same integral (the Sobol' sampler scrambles
+// each pixel independently), so the image mean has a known standard error. |z| <= 4 over the
+// 198 (case, sampler, channel) triples of these three tests fails a correct estimator with
+// probability < 1.3e-2.
 TEST_F(EstimatorTest, EveryMethodConvergesUnderASmoothSky) {
     const io::Image sky = makeMap(64, 32, [](int x, int y) { return vec3(0.3f + 0.01f * y, 0.4f, 0.5f + 0.005f * x); });
     checkUnbiased({sky}, {{save("sky.exr", sky), test::rotationY(30.0f), 1.0f}},

@@ -140,6 +140,7 @@ TEST_F(RenderTest, GpuMatchesCpuReference) {
         std::uint32_t method, srbfTechnique = kSrbfRis, target = kRisTargetTrue, proposal = kRisProposalSrbf;
         bool compensation = false;
         std::uint32_t picks = 0;  // 0: the methods' defaults
+        std::uint32_t sampler = kSamplerSobol;
     };
     for (const Case tc : {Case{kMethodCosine}, Case{kMethodEnv}, Case{kMethodBrdf}, Case{kMethodMis},
                           Case{kMethodMis, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, true}, Case{kMethodRis},
@@ -147,9 +148,10 @@ TEST_F(RenderTest, GpuMatchesCpuReference) {
                           Case{kMethodSrbf, kSrbfRis, kRisTargetSrbf, kRisProposalTable},
                           Case{kMethodRis, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, false, 2},
                           Case{kMethodSrbf, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, false, 1}, Case{kMethodSrbf, kSrbfProducts},
-                          Case{kMethodBrdfSrbf}}) {
+                          Case{kMethodBrdfSrbf},
+                          Case{kMethodMis, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, false, 0, kSamplerIndependent}}) {
         const std::uint32_t method = tc.method;
-        render::RenderOptions options{.method = method, .aov = kAovNone, .spp = spp, .sppPerPass = 2,
+        render::RenderOptions options{.method = method, .aov = kAovNone, .spp = spp, .sppPerPass = 2, .sampler = tc.sampler,
                                       .misCompensation = tc.compensation, .srbfTechnique = tc.srbfTechnique,
                                       .risTarget = tc.target, .srbfTarget = tc.target, .srbfProposal = tc.proposal,
                                       .oracleCandidates = 16};
@@ -182,15 +184,15 @@ TEST_F(RenderTest, GpuMatchesCpuReference) {
         const int pixels = cam.width * cam.height;
         std::printf("method %u (srbf technique %u), GPU vs CPU: %d of %d pixels differ by more than 1e-4 relative (max %.3g); means %.6f vs %.6f\n",
                     method, tc.srbfTechnique, differing, pixels, worst, meanGpu / pixels, meanCpu / pixels);
-        // Two discrete decisions can flip on a few-ulp difference between lavapipe's
-        // exp/log/atan and libm: resampling keeps a candidate where u * weightSum < weight, and
-        // a compensated env pdf is 0 in cells beside positive ones, so a direction on a cell edge
-        // can see either (seen: 1 pixel of 1024 with the oracle, 1 with compensated mis). Such a
-        // flip changes a pixel by far more than 1e-4, so it cannot hide a formula error that
-        // moves many pixels.
-        const bool flips = tc.compensation || method == kMethodRis || method == kMethodOracle ||
-                           (method == kMethodSrbf && tc.srbfTechnique == kSrbfRis);
-        EXPECT_LE(differing, flips ? pixels / 256 : 0) << "method " << method;
+        // Discrete decisions can flip on a few-ulp difference between lavapipe (its exp/log/atan,
+        // fused multiply-adds) and the CPU: resampling keeps a candidate where
+        // u * weightSum < weight; a compensated env pdf is 0 in cells beside positive ones, so a
+        // direction on a cell edge can see either; a ray grazing a silhouette hits on one side
+        // and misses on the other (seen: 1 pixel of 1024 each with the oracle, compensated mis,
+        // and mis with the independent sampler, whose camera ray at pixel (5, 29), sample 2, hit
+        // the sphere's edge on the GPU only). Such a flip changes a pixel by far more than 1e-4,
+        // so it cannot hide a formula error that moves many pixels; the means must still agree.
+        EXPECT_LE(differing, pixels / 256) << "method " << method;
         EXPECT_NEAR(meanGpu, meanCpu, 1e-4 * meanCpu) << "method " << method;
     }
 }

@@ -932,4 +932,114 @@ TEST(Rng, Rand4UniformAndUncorrelated) {
                 minP, worst.c_str());
 }
 
+TEST(Sobol, MatchesItsGeneratorMatrices) {
+    // Dimension 0: van der Corput; dimension 1: direction numbers v_1 = 2^31, v_k+1 = v_k ^ (v_k >> 1)
+    // (Pascal's triangle mod 2), x(i) = xor of v_k over the set bits k of i.
+    auto byDirections = [](uint32_t i) {
+        uint32_t x = 0, v = 1u << 31;
+        for (; i != 0; i >>= 1, v ^= v >> 1)
+            if (i & 1u) x ^= v;
+        return x;
+    };
+    for (uint32_t i : {0u, 1u, 2u, 3u, 0x80000000u, 0xffffffffu, 0x12345678u}) {
+        EXPECT_EQ(srbf::sobol1(i), byDirections(i)) << i;
+        uint32_t r = 0;
+        for (int b = 0; b < 32; ++b) r |= ((i >> b) & 1u) << (31 - b);
+        EXPECT_EQ(srbf::sobol0(i), r) << i;
+    }
+    for (uint32_t i = 0; i < (1u << 16); ++i) ASSERT_EQ(srbf::sobol1(i * 40503u), byDirections(i * 40503u)) << i;
+}
+
+// Whether the 2^m points pts are a (0, m, 2)-net: one point in every elementary interval
+// [a 2^-j, (a + 1) 2^-j) x [b 2^-(m-j), (b + 1) 2^-(m-j)), for every j.
+bool isZeroNet(const std::vector<vec2>& pts, int m) {
+    for (int j = 0; j <= m; ++j) {
+        std::vector<int> count(std::size_t(1) << m, 0);
+        for (const vec2& p : pts) {
+            const uint32_t a = uint32_t(double(p.x) * double(1u << j)), b = uint32_t(double(p.y) * double(1u << (m - j)));
+            if (++count[(a << (m - j)) | b] > 1) return false;
+        }
+    }
+    return true;
+}
+
+TEST(Sobol, PairsAreZeroTwoSequencesAtEveryScramble) {
+    // The raw pair: every aligned block of 2^m points is a (0, m, 2)-net. The sampler's
+    // dimensions (scrambled and shuffled per pixel, dimension and seed): the first 2^m samples
+    // of a pixel are one, and their 1D parts are stratified in 2^m intervals.
+    for (int m = 0; m <= 12; ++m)
+        for (uint32_t block : {0u, 1u, 7u, 1000u}) {
+            std::vector<vec2> pts;
+            for (uint32_t i = 0; i < (1u << m); ++i) {
+                const uint32_t k = (block << m) + i;
+                pts.push_back(vec2(srbf::uintToUnitFloat(srbf::sobol0(k)), srbf::uintToUnitFloat(srbf::sobol1(k))));
+            }
+            EXPECT_TRUE(isZeroNet(pts, m)) << "raw, m = " << m << ", block " << block;
+        }
+    int nets = 0;
+    for (uint32_t pixel : {0u, 1u, 4095u, 123456u})
+        for (uint32_t dim : {0u, 1u, 5u, 40u})
+            for (uint32_t seed : {0u, 7u}) {
+                for (int m = 1; m <= 10; ++m) {
+                    std::vector<vec2> pts;
+                    std::vector<int> strata(std::size_t(1) << m, 0);
+                    for (uint32_t i = 0; i < (1u << m); ++i) {
+                        const vec3 u = srbf::sample3D(srbf::sampleStream(pixel, i, seed, srbf::kSamplerSobol), dim);
+                        pts.push_back(vec2(u.y, u.z));
+                        strata[std::size_t(double(u.x) * double(1u << m))]++;
+                    }
+                    EXPECT_TRUE(isZeroNet(pts, m)) << "pixel " << pixel << " dim " << dim << " seed " << seed << " m " << m;
+                    EXPECT_EQ(*std::max_element(strata.begin(), strata.end()), 1) << "1D, pixel " << pixel << " m " << m;
+                    ++nets;
+                }
+            }
+    std::printf("[measured] %d scrambled point sets checked as (0, m, 2)-nets, m = 1..10\n", nets);
+}
+
+// Across pixels (fixed sample index), each Sobol' dimension is uniform and the dimensions of
+// one sample are uncorrelated: chi-square of each component in 1024 cells and of (y, z) in
+// 32 x 32; Pearson correlation of components of different dimensions (camera jitter against
+// env direction, env against BRDF), z = r sqrt(N). 2^18 pixels; 2 sample indices x
+// (3 + 1 + 3) tests, Sidak-corrected to 0.01.
+TEST(Sobol, ScramblesAreUniformAndUncorrelatedAcrossPixels) {
+    const int n = 1 << 18;
+    const int nTests = 2 * 7;
+    const double alpha = sidak(kAlpha, nTests);
+    double minP = 1.0;
+    for (uint32_t index : {0u, 37u}) {
+        std::vector<vec3> camera(n), env(n), brdf(n);
+        for (int p = 0; p < n; ++p) {
+            const srbf::SampleStream s = srbf::sampleStream(uint32_t(p), index, 3u, srbf::kSamplerSobol);
+            camera[p] = srbf::sample3D(s, 0u);
+            env[p] = srbf::sample3D(s, 1u);
+            brdf[p] = srbf::sample3D(s, 2u);
+        }
+        auto record = [&](double p, const std::string& what) {
+            minP = std::min(minP, p);
+            EXPECT_GT(p, alpha) << what << ", sample " << index;
+        };
+        for (int c = 0; c < 3; ++c) {
+            std::vector<double> obs(1024, 0.0), expd(1024, double(n) / 1024);
+            for (int p = 0; p < n; ++p) obs[std::min(1023, int(env[p][c] * 1024))] += 1;
+            record(chi2Test(obs, expd).p, "uniform c" + std::to_string(c));
+        }
+        std::vector<double> obs(1024, 0.0), expd(1024, double(n) / 1024);
+        for (int p = 0; p < n; ++p) obs[int(env[p].y * 32) * 32 + int(env[p].z * 32)] += 1;
+        record(chi2Test(obs, expd).p, "joint yz");
+        auto correlation = [&](const std::vector<vec3>& a, int ca, const std::vector<vec3>& b, int cb, const std::string& what) {
+            double sx = 0, sy = 0, sxx = 0, syy = 0, sxy = 0;
+            for (int p = 0; p < n; ++p) {
+                const double x = a[p][ca], y = b[p][cb];
+                sx += x, sy += y, sxx += x * x, syy += y * y, sxy += x * y;
+            }
+            const double r = (sxy / n - sx / n * sy / n) / std::sqrt((sxx / n - sx * sx / n / n) * (syy / n - sy * sy / n / n));
+            record(std::erfc(std::fabs(r * std::sqrt(double(n))) / std::sqrt(2.0)), what);
+        };
+        correlation(camera, 1, env, 1, "camera y / env y");
+        correlation(env, 1, brdf, 1, "env y / brdf y");
+        correlation(env, 2, brdf, 0, "env z / brdf x");
+    }
+    std::printf("[measured] Sobol' across 2^18 pixels: %d tests, per-test alpha %.3g, min p = %.4f\n", nTests, alpha, minP);
+}
+
 }  // namespace

@@ -689,8 +689,7 @@ SRBF_FN vec3 risContribution(SCENE_PARAM RisShading r, vec3 wi, vec3 value, floa
 // wherever f cos L is. A BRDF evaluation per pick (the true target evaluates one per candidate
 // instead). A second pick shares the candidates' cost and halves the choice's own variance,
 // and in partial shadow a second chance to pass the occluders.
-SRBF_FN vec3 risSample(SCENE_PARAM RisShading r, uint envCount, uint candidates, uint picks, uint pixelIndex,
-                       uint sampleIndex, uint seed) {
+SRBF_FN vec3 risSample(SCENE_PARAM RisShading r, uint envCount, uint candidates, uint picks, SampleStream stream) {
     RisReservoir res;
     res.wi = res.wi2 = vec3(0.0f, 0.0f, 1.0f);
     res.value = res.value2 = vec3(0.0f);
@@ -699,18 +698,20 @@ SRBF_FN vec3 risSample(SCENE_PARAM RisShading r, uint envCount, uint candidates,
     uint halfK = candidates / 2u;
     uint compensated = min(r.envCompensated, halfK);
     vec3 counts = vec3(float(halfK - compensated), float(compensated), float(halfK));
-    for (uint i = 0u; i < candidates; i += 2u) {
-        vec4 a = rand4(pixelIndex, sampleIndex, kRisFirstDimension + i, seed);
-        vec4 b = rand4(pixelIndex, sampleIndex, kRisFirstDimension + i + 1u, seed);
-        vec4 c = rand4(pixelIndex, sampleIndex, kRisFirstDimension + candidates + i / 2u, seed);  // 2nd pick
+    for (uint j = 0u; j < halfK; ++j) {
+        uint dim = kDimRisFirst + 4u * j;
+        vec3 a = sample3D(stream, dim);
+        vec3 b = sample3D(stream, dim + 1u);
+        vec2 pick1 = sample2D(stream, dim + 2u);
+        vec2 pick2 = sample2D(stream, dim + 3u);
         vec3 wE;
         vec3 L;
         vec2 pdfE;
-        if (sampleEnvRadiance(SCENE_ARG envCount, i / 2u < compensated, vec3(a), wE, L, pdfE))
-            risOffer(SCENE_ARG r, counts, wE, L, pdfE, vec2(a.w, c.x), res);
-        vec3 wB = frameToWorld(r.s.ns, risBrdfSample(SCENE_ARG r, vec3(b)));
+        if (sampleEnvRadiance(SCENE_ARG envCount, j < compensated, a, wE, L, pdfE))
+            risOffer(SCENE_ARG r, counts, wE, L, pdfE, vec2(pick1.x, pick2.x), res);
+        vec3 wB = frameToWorld(r.s.ns, risBrdfSample(SCENE_ARG r, b));
         L = envRadiancePdfs(SCENE_ARG envCount, wB, pdfE);
-        risOffer(SCENE_ARG r, counts, wB, L, pdfE, vec2(b.w, c.y), res);
+        risOffer(SCENE_ARG r, counts, wB, L, pdfE, vec2(pick1.y, pick2.y), res);
     }
     if (!(res.weightSum > 0.0f)) return vec3(0.0f);
     vec3 result = risContribution(SCENE_ARG r, res.wi, res.value, res.target, res.weightSum);
@@ -740,10 +741,9 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
 #else
     uint aov = pc.options.y;
 #endif
-    uint seed = pc.options.z;
     uint envCount = pc.options.w;
-    vec4 jitter = rand4(pixelIndex, sampleIndex, 0u, seed);
-    vec2 pos = aov != kAovNone ? vec2(pixel) + vec2(0.5f) : vec2(pixel) + vec2(jitter);
+    SampleStream stream = sampleStream(pixelIndex, sampleIndex, pc.options.z, (pc.options2.w >> kSamplerShift) & 0xffu);
+    vec2 pos = aov != kAovNone ? vec2(pixel) + vec2(0.5f) : vec2(pixel) + sample2D(stream, kDimCamera);
     Ray ray = cameraRay(pc, pos);
     Hit hit = traceBvh(SCENE_BVH ray, false);
 
@@ -766,7 +766,7 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
     uint heuristic = pc.options2.x;
     bool compensated = (pc.options2.w & kFlagMisCompensation) != 0u;
     bool shadows = (pc.options2.w & kFlagNoShadows) == 0u;
-    vec4 u2 = rand4(pixelIndex, sampleIndex, 1u, seed);
+    vec3 uEnv = sample3D(stream, kDimEnv);
     vec3 wo = frameToLocal(s.ns, -ray.dir);
     vec3 result = vec3(0.0f);
     // kFlagBroadToMis (srbf's ris technique): where the material is Lambert, or the theta_o
@@ -787,7 +787,7 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
     // (1 when the technique is used alone). The true BRDF and the true radiance are always
     // evaluated; the pdfs only shape where samples go.
     if (method == kMethodCosine) {
-        vec3 wiL = sampleCosineHemisphere(vec2(jitter.z, jitter.w));
+        vec3 wiL = sampleCosineHemisphere(vec2(uEnv.y, uEnv.z));
         vec3 wi = frameToWorld(s.ns, wiL);
         float pdf = pdfCosineHemisphere(wiL.z);
         if (pdf > 0.0f && dot(wi, s.ng) > 0.0f && !occluded(SCENE_ARG s, wi))
@@ -796,7 +796,7 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
     if (method == kMethodEnv || method == kMethodMis) {
         vec3 wi;
         float pdfE;
-        if (sampleEnv(SCENE_ARG envCount, method == kMethodMis && compensated, vec3(jitter.z, jitter.w, u2.x), wi, pdfE)) {
+        if (sampleEnv(SCENE_ARG envCount, method == kMethodMis && compensated, uEnv, wi, pdfE)) {
             vec3 wiL = frameToLocal(s.ns, wi);
             vec3 f = materialEval(SCENE_ARG m, wiL, wo);
             if (wiL.z > 0.0f && dot(wi, s.ng) > 0.0f && (f.x > 0.0f || f.y > 0.0f || f.z > 0.0f) &&
@@ -809,8 +809,7 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
     if (method == kMethodRis && wo.z > 0.0f) {
         RisShading r = risShading(SCENE_ARG s, m, wo, pc.options3.y & 0xffu, (pc.options3.y >> 8u) & 0xffu, pc.options2.y,
                                   pc.options3.x >> 16u);
-        result = risSample(SCENE_ARG r, envCount, pc.options3.x & 0xffffu, (pc.options3.y >> 16u) + 1u, pixelIndex,
-                           sampleIndex, seed);
+        result = risSample(SCENE_ARG r, envCount, pc.options3.x & 0xffffu, (pc.options3.y >> 16u) + 1u, stream);
     }
 #if SRBF_PRODUCTS
     if (method == kMethodSrbf) {
@@ -825,17 +824,16 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
                                            (pc.options2.w & kFlagEnvLobesSorted) != 0u);
             productsMaterial = s.material;
         }
-        vec4 u3 = rand4(pixelIndex, sampleIndex, 2u, seed);
         // Technique A draws from the product lobes, or (share srbfEnvShare, or always when no
         // product survives) from the env maps' texel distribution; its pdf is the mixture's.
         float envShare = products.count > 0u ? srbfEnvShare : 1.0f;
         vec3 wi;
         bool sampled = true;
-        bool fromEnv = u3.w < envShare;
+        bool fromEnv = sample3D(stream, kDimProductChoice).x < envShare;
         if (fromEnv) {
-            sampled = sampleEnvDirection(SCENE_ARG envCount, false, vec3(jitter.z, jitter.w, u2.x), wi);
+            sampled = sampleEnvDirection(SCENE_ARG envCount, false, uEnv, wi);
         } else {
-            wi = sampleProducts(products, vec3(jitter.z, jitter.w, u2.x));
+            wi = sampleProducts(products, sample3D(stream, kDimProductLobe));
         }
         // One pdfEnv for both (sampleEnv would evaluate it once more); an env sample where it
         // is 0 is dropped, as sampleEnv drops it.
@@ -851,7 +849,7 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
                 result += weight * f * wiL.z * envRadiance(SCENE_ARG envCount, wi) / pdfA;
             }
         }
-        vec3 wbL = materialSample(SCENE_ARG m, wo, vec3(u3.x, u3.y, u3.z));
+        vec3 wbL = materialSample(SCENE_ARG m, wo, sample3D(stream, kDimBrdf));
         vec3 wb = frameToWorld(s.ns, wbL);
         float pdfB = materialPdf(SCENE_ARG m, wbL, wo);
         if (pdfB > 0.0f && dot(wb, s.ng) > 0.0f && !occluded(SCENE_ARG s, wb)) {
@@ -863,7 +861,7 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
     }
 #endif
     if (method == kMethodBrdf || method == kMethodMis) {
-        vec3 wiL = risBrdfSample(SCENE_ARG brdfTechnique, vec3(u2.y, u2.z, u2.w));
+        vec3 wiL = risBrdfSample(SCENE_ARG brdfTechnique, sample3D(stream, kDimBrdf));
         vec3 wi = frameToWorld(s.ns, wiL);
         float pdfB = risBrdfPdf(SCENE_ARG brdfTechnique, wiL);
         // (The lobes can sample below the horizon, where the table's pdf is 0.)

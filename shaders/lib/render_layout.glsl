@@ -30,10 +30,16 @@ const uint kRisProposalSrbf = 1u;   // the fitted SRBF rho cos lobes as a mixtur
 // The table and SRBF targets add this share of a cosine density so that they are positive on the
 // whole hemisphere, wherever the BRDF could be (the table's cells and the sharp lobes can be 0).
 const float kRisDefensive = 0.01f;
-// Random dimensions: 0..2 belong to the camera, env/BRDF and srbf samples; candidate i of
-// kMethodRis draws from dimension kRisFirstDimension + i, and the second pick of candidates
-// 2j, 2j + 1 from kRisFirstDimension + K + j.
-const uint kRisFirstDimension = 3u;
+// Sample dimensions (SampleStream, rng.glsl), one per consumer: a 2D point, or a 1D choice and
+// a 2D point (sample3D).
+const uint kDimCamera = 0u;     // 2D: the position in the pixel
+const uint kDimEnv = 1u;        // env sampling (which map, direction); cosine sampling
+const uint kDimBrdf = 2u;       // BRDF sampling (cosine share or table/lobes, direction)
+const uint kDimProductChoice = 3u;  // srbf products' technique A: env or products (x)
+const uint kDimProductLobe = 4u;    // ... its product lobe (which lobe, direction)
+// kMethodRis: candidate pair j (env, BRDF) draws from kDimRisFirst + 4j (env), + 1 (BRDF), and
+// the uniforms that keep its two candidates for the first and second pick from + 2 and + 3.
+const uint kDimRisFirst = 5u;
 const uint kMaxRisCandidates = 4096u;  // < 2^16: RenderPush.options3.x packs it
 const uint kRisDefaultCandidates = 4u;
 // kMethodOracle: as K grows, RIS with the true target samples exactly in proportion to the
@@ -78,6 +84,7 @@ const uint kFlagMisCompensation = 2u;   // mis, brdf-srbf: env sampling from the
 const uint kFlagNoShadows = 4u;         // env, brdf, mis: no shadow rays (the unshadowed image, for the benchmark)
 const uint kFlagBroadToMis = 8u;        // ris: mis where the BRDF is broad (renderSample; srbf's ris technique)
 const uint kFlagResumePass = 16u;       // the pass's samples resume at each pixel's progress (render_body.glsl)
+const uint kSamplerShift = 8u;          // RenderPush.options2.w >> kSamplerShift & 0xff: kSampler* (rng.glsl)
 const uint kHeuristicBalance = 0u;
 const uint kHeuristicPower = 1u;
 const uint kAovNone = 0u;

@@ -148,7 +148,7 @@ RenderPush makeRenderPush(const PreparedScene& scene, const RenderOptions& optio
     pc.options = glm::uvec4(options.method, options.aov, options.seed, std::uint32_t(scene.envmaps.size()));
     pc.options2 = glm::uvec4(options.heuristic, scene.envLobeCount, std::min(options.keepProducts, kMaxKeptProducts),
                              (scene.envLobesSorted ? kFlagEnvLobesSorted : 0u) |
-                                 (options.noShadows ? kFlagNoShadows : 0u));
+                                 (options.noShadows ? kFlagNoShadows : 0u) | options.sampler << kSamplerShift);
     // The oracle and srbf's ris technique are kMethodRis in the kernel, with their own settings.
     const bool srbfRis = options.method == kMethodSrbf && options.srbfTechnique == kSrbfRis;
     std::uint32_t risTarget = options.risTarget, proposal = kRisProposalTable, candidates = options.risCandidates;

@@ -37,6 +37,7 @@ struct RenderOptions {
     std::uint32_t spp = 16;
     std::uint32_t sppPerPass = 4;  // samples per dispatch; keeps each dispatch short
     std::uint32_t seed = 0;
+    std::uint32_t sampler = kSamplerSobol;  // kSampler* (rng.glsl)
     double gpuBudgetMs = 0.0;      // > 0: passes until their GPU time reaches this (at least one), not spp
     std::uint32_t heuristic = kHeuristicPower;  // for kMethodMis and kMethodSrbf
     bool misCompensation = false;  // mis, brdf-srbf, ris: env samples from the compensated distributions

@@ -54,6 +54,12 @@ bool needsSrbfLobes(const RenderOptions& options) {
     return (options.method == kMethodSrbf || options.method == kMethodBrdfSrbf) && options.aov == kAovNone;
 }
 
+std::uint32_t samplerFromName(const std::string& name) {
+    if (name == "independent") return kSamplerIndependent;
+    if (name == "sobol") return kSamplerSobol;
+    throw std::invalid_argument("--sampler " + name + ": unknown sampler (known: independent, sobol)");
+}
+
 std::uint32_t heuristicFromName(const std::string& name) {
     if (name == "balance") return kHeuristicBalance;
     if (name == "power") return kHeuristicPower;

@@ -20,8 +20,9 @@ struct RenderStats {
 };
 
 // Names for the command line: methods "cosine", "env", "brdf", "mis", "ris", "srbf", "brdf-srbf", "oracle"; AOVs "normal", "depth",
-// "primitive"; heuristics "balance", "power". Throw on others.
+// "primitive"; heuristics "balance", "power"; samplers "independent", "sobol". Throw on others.
 std::uint32_t methodFromName(const std::string& name);
+std::uint32_t samplerFromName(const std::string& name);
 std::uint32_t aovFromName(const std::string& name);
 std::uint32_t heuristicFromName(const std::string& name);
 
