@@ -621,14 +621,25 @@ struct RisReservoir {
     vec3 value2;
     float target2;
     float weightSum;
+    vec2 u;  // the uniforms of the two picks, rescaled after every candidate (risKeep)
 };
 
+// Keeps a candidate of probability p = w / weightSum with the uniform u, and rescales u to a
+// fresh uniform given the outcome: one uniform drives the whole streaming choice, which is then
+// the inverse CDF of the weights (last candidate first), so a stratified u gives a stratified
+// choice, where a fresh uniform per candidate would not.
+SRBF_FN bool risKeep(float p, INOUT(float) u) {
+    bool keep = u < p;
+    u = keep ? u / p : (u - p) / (1.0f - p);
+    u = min(u, 0.99999994f);
+    return keep;
+}
+
 // Offers candidate direction wi (world), with the env radiance L and the env pdfs there (full,
-// compensated), to the reservoir with uniform u. `counts` are the numbers of candidates from
+// compensated), to the reservoir. `counts` are the numbers of candidates from
 // the full env distributions, the compensated ones and the BRDF proposal, so that the
 // candidates' density is their count-weighted sum (the balance heuristic over the techniques).
-SRBF_FN void risOffer(SCENE_PARAM RisShading r, vec3 counts, vec3 wi, vec3 L, vec2 pdfE, vec2 u,
-                      INOUT(RisReservoir) res) {
+SRBF_FN void risOffer(SCENE_PARAM RisShading r, vec3 counts, vec3 wi, vec3 L, vec2 pdfE, INOUT(RisReservoir) res) {
     vec3 wiL = frameToLocal(r.s.ns, wi);
     if (!(wiL.z > 0.0f) || !(dot(wi, r.s.ng) > 0.0f)) return;
     vec2 partsB;
@@ -660,12 +671,13 @@ SRBF_FN void risOffer(SCENE_PARAM RisShading r, vec3 counts, vec3 wi, vec3 L, ve
     if (!(t > 0.0f)) return;
     float w = t / source;
     res.weightSum += w;
-    if (u.x * res.weightSum < w) {
+    float p = w / res.weightSum;
+    if (risKeep(p, res.u.x)) {
         res.wi = wi;
         res.value = value;
         res.target = t;
     }
-    if (u.y * res.weightSum < w) {
+    if (risKeep(p, res.u.y)) {
         res.wi2 = wi;
         res.value2 = value;
         res.target2 = t;
@@ -695,23 +707,21 @@ SRBF_FN vec3 risSample(SCENE_PARAM RisShading r, uint envCount, uint candidates,
     res.value = res.value2 = vec3(0.0f);
     res.target = res.target2 = 0.0f;
     res.weightSum = 0.0f;
+    res.u = sample2D(stream, kDimRisPicks);
     uint halfK = candidates / 2u;
     uint compensated = min(r.envCompensated, halfK);
     vec3 counts = vec3(float(halfK - compensated), float(compensated), float(halfK));
     for (uint j = 0u; j < halfK; ++j) {
-        uint dim = kDimRisFirst + 4u * j;
-        vec3 a = sample3D(stream, dim);
-        vec3 b = sample3D(stream, dim + 1u);
-        vec2 pick1 = sample2D(stream, dim + 2u);
-        vec2 pick2 = sample2D(stream, dim + 3u);
+        vec3 a = sample3D(stream, kDimRisFirst + 2u * j);
+        vec3 b = sample3D(stream, kDimRisFirst + 2u * j + 1u);
         vec3 wE;
         vec3 L;
         vec2 pdfE;
         if (sampleEnvRadiance(SCENE_ARG envCount, j < compensated, a, wE, L, pdfE))
-            risOffer(SCENE_ARG r, counts, wE, L, pdfE, vec2(pick1.x, pick2.x), res);
+            risOffer(SCENE_ARG r, counts, wE, L, pdfE, res);
         vec3 wB = frameToWorld(r.s.ns, risBrdfSample(SCENE_ARG r, b));
         L = envRadiancePdfs(SCENE_ARG envCount, wB, pdfE);
-        risOffer(SCENE_ARG r, counts, wB, L, pdfE, vec2(pick1.y, pick2.y), res);
+        risOffer(SCENE_ARG r, counts, wB, L, pdfE, res);
     }
     if (!(res.weightSum > 0.0f)) return vec3(0.0f);
     vec3 result = risContribution(SCENE_ARG r, res.wi, res.value, res.target, res.weightSum);

@@ -37,9 +37,9 @@ const uint kDimEnv = 1u;        // env sampling (which map, direction); cosine s
 const uint kDimBrdf = 2u;       // BRDF sampling (cosine share or table/lobes, direction)
 const uint kDimProductChoice = 3u;  // srbf products' technique A: env or products (x)
 const uint kDimProductLobe = 4u;    // ... its product lobe (which lobe, direction)
-// kMethodRis: candidate pair j (env, BRDF) draws from kDimRisFirst + 4j (env), + 1 (BRDF), and
-// the uniforms that keep its two candidates for the first and second pick from + 2 and + 3.
-const uint kDimRisFirst = 5u;
+const uint kDimRisPicks = 5u;       // kMethodRis: the uniforms of its first and second pick (2D)
+// kMethodRis: candidate pair j draws its env candidate from kDimRisFirst + 2j, its BRDF one from + 1.
+const uint kDimRisFirst = 6u;
 const uint kMaxRisCandidates = 4096u;  // < 2^16: RenderPush.options3.x packs it
 const uint kRisDefaultCandidates = 4u;
 // kMethodOracle: as K grows, RIS with the true target samples exactly in proportion to the
