@@ -1,6 +1,7 @@
 add_library(srbf_io STATIC
   io/image.cpp
   io/atomic_file.cpp
+  io/files.cpp
   io/image_compare.cpp
   io/brdf.cpp
 )
@@ -20,7 +21,7 @@ add_library(srbf_scene STATIC
   scene/geometry.cpp
 )
 target_include_directories(srbf_scene PUBLIC ${CMAKE_SOURCE_DIR}/src)
-target_link_libraries(srbf_scene PUBLIC glm::glm PRIVATE TinyGLTF::TinyGLTF nlohmann_json::nlohmann_json)
+target_link_libraries(srbf_scene PUBLIC glm::glm srbf_io PRIVATE TinyGLTF::TinyGLTF nlohmann_json::nlohmann_json)
 
 add_library(srbf_gpu STATIC
   gpu/check.cpp

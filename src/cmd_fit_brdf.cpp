@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cstdio>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "commands.h"
@@ -18,7 +19,7 @@ struct FitBrdfArgs {
     std::string input;
     std::string out;
     bool quiet = false;
-    double maxTheta = -1;  // not given: by input kind
+    std::optional<double> maxTheta;  // not given: by input kind
     fit::BrdfBinLayout layout;
     fit::BrdfFitOptions options;
 };
@@ -26,7 +27,7 @@ struct FitBrdfArgs {
 void runFitBrdf(const FitBrdfArgs& args) {
     FitBrdfArgs a = args;
     fit::BrdfFitOptions o = a.options;
-    if (a.maxTheta >= 0) a.layout.maxThetaDeg = a.maxTheta;
+    if (a.maxTheta) a.layout.maxThetaDeg = *a.maxTheta;  // validateLayout checks it, NaN included
     else {
         const std::string ext = a.input.size() >= 5 ? a.input.substr(a.input.size() - 5) : "";
         a.layout.maxThetaDeg = (ext == ".brdf" || ext == ".BRDF") ? 80.0 : 90.0;

@@ -41,7 +41,7 @@ void addPreview(CLI::App& app) {
         options.exposure = args->exposure;
         options.validate = common.validate;
         options.device = common.device;
-        options.title = common.scene + " | " + (common.aov.empty() ? common.method : "aov " + common.aov);
+        options.title = common.scene + " | " + (common.aov == "none" ? common.method : "aov " + common.aov);
         const preview::Glfw glfw;  // fails at once, in one line, where there is no display
         render::PreparedScene prepared = loadPreparedScene(common, options.render);
         preview::run(glfw, prepared, options);

@@ -5,6 +5,8 @@
 
 #include "commands.h"
 #include "gpu/context.h"
+#include "io/atomic_file.h"
+#include "io/files.h"
 #include "io/image.h"
 #include "render/renderer.h"
 #include "render_args.h"
@@ -38,13 +40,18 @@ void addRender(CLI::App& app) {
                                                       : std::filesystem::path(args->png);
         if (out.extension() != ".exr") throw std::runtime_error("--out " + out.string() + ": the output must be an .exr");
 
-        const render::PreparedScene prepared = loadPreparedScene(common, options);
+        // No output may overwrite an input or the other output (checked before any fit).
+        const render::PreparedScene prepared = loadPreparedScene(common, options, [&](const scene::Scene& scene) {
+            std::vector<std::pair<std::string, std::filesystem::path>> outputs = {{"--out", out}};
+            if (!args->noPng) outputs.emplace_back("--png", png);
+            io::checkOutputs(outputs, scene.inputs);
+        });
         gpu::Context context(gpu::ContextOptions{.validation = common.validate, .device = common.device});
         render::Renderer renderer(context, prepared);
         render::RenderStats stats;
         const io::Image image = renderer.render(options, &stats);
         std::printf("rendered %dx%d, %s, %u spp on %s: GPU %.1f ms, wall %.1f ms\n", image.width, image.height,
-                    common.aov.empty() ? common.method.c_str() : ("aov " + common.aov).c_str(),
+                    common.aov == "none" ? common.method.c_str() : ("aov " + common.aov).c_str(),
                     options.aov ? 1u : options.spp, context.info().name.c_str(), stats.gpuMs, stats.wallMs);
         if (stats.droppedSamples > 0)
             std::fprintf(stderr, "srbf: warning: %llu non-finite samples were replaced by 0\n",
@@ -53,12 +60,12 @@ void addRender(CLI::App& app) {
             throw std::runtime_error(std::to_string(context.validationMessages()) + " Vulkan validation messages");
         for (const auto& dir : {out.parent_path(), png.parent_path()})
             if (!dir.empty()) std::filesystem::create_directories(dir);
-        io::writeExr(out, image);
-        std::printf("wrote %s\n", out.string().c_str());
-        if (!args->noPng) {
-            io::writePngPreview(png, image);
-            std::printf("wrote %s\n", png.string().c_str());
-        }
+        // The EXR and its PNG as one unit: both or neither.
+        std::vector<std::pair<std::filesystem::path, io::Writer>> files = {
+            {out, [&](const std::filesystem::path& tmp) { io::writeExr(tmp, image); }}};
+        if (!args->noPng) files.emplace_back(png, [&](const std::filesystem::path& tmp) { io::writePngPreview(tmp, image); });
+        io::writeFilesTogether(files);
+        for (const auto& f : files) std::printf("wrote %s\n", f.first.string().c_str());
     });
 }
 

@@ -1,6 +1,7 @@
 // srbf: fit SRBF lobes, render with SRBF product importance sampling, compare images.
 #include <cstdio>
 #include <exception>
+#include <string>
 
 #include "commands.h"
 
@@ -15,6 +16,19 @@ int main(int argc, char** argv) {
     srbf::cli::addFit(app);
     srbf::cli::addBench(app);
     srbf::cli::addBenchMethods(app);
+    // CLI11 reports an unknown first word as "A subcommand is required".
+    if (argc > 1 && argv[1][0] != '-') {
+        std::string known;
+        bool found = false;
+        for (const CLI::App* sub : app.get_subcommands([](CLI::App*) { return true; })) {
+            found |= sub->get_name() == argv[1];
+            known += (known.empty() ? "" : ", ") + sub->get_name();
+        }
+        if (!found) {
+            std::fprintf(stderr, "srbf: error: unknown subcommand '%s' (known: %s)\n", argv[1], known.c_str());
+            return 1;
+        }
+    }
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {

@@ -17,7 +17,8 @@ void addRenderArgs(CLI::App* cmd, RenderArgs& args, bool withMethod) {
                         "fits the lobes or reuses cached fits), brdf-srbf (env + sampling of the fitted BRDF lobes, MIS: "
                         "the paper's baseline), oracle (benchmark: resampling by the true unshadowed integrand)")
             ->capture_default_str();
-        cmd->add_option("--aov", args.aov, "Render an AOV instead: normal, depth (distance), primitive (index, -1 = miss)");
+        cmd->add_option("--aov", args.aov, "Render an AOV instead: normal, depth (distance), primitive (index, -1 = miss); none: radiance")
+            ->capture_default_str();
     }
     cmd->add_option("--heuristic", args.heuristic, "MIS heuristic: balance or power")->capture_default_str();
     cmd->add_flag("--mis-compensation", args.misCompensation,
@@ -123,12 +124,15 @@ render::RenderOptions renderOptions(const RenderArgs& args) {
     return options;
 }
 
-render::PreparedScene loadPreparedScene(const RenderArgs& args, const render::RenderOptions& options) {
-    return loadPreparedScene(args, render::needsSrbfLobes(options));
+render::PreparedScene loadPreparedScene(const RenderArgs& args, const render::RenderOptions& options,
+                                        const std::function<void(const scene::Scene&)>& checkScene) {
+    return loadPreparedScene(args, render::needsSrbfLobes(options), checkScene);
 }
 
-render::PreparedScene loadPreparedScene(const RenderArgs& args, bool fitLobes) {
+render::PreparedScene loadPreparedScene(const RenderArgs& args, bool fitLobes,
+                                        const std::function<void(const scene::Scene&)>& checkScene) {
     const scene::Scene scene = scene::loadScene(args.scene);
+    if (checkScene) checkScene(scene);
     render::PreparedScene prepared = render::prepareScene(scene);
     std::printf("scene %s: %zu triangles (%zu degenerate dropped), %zu env map(s); BVH %u nodes, depth %u, "
                 "built in %.1f ms\n",

@@ -2,6 +2,7 @@
 // The options `srbf render` and `srbf preview` share (estimator, SRBF fits, device), and the
 // scene loading both do, so that the two commands cannot drift apart.
 #include <cstdint>
+#include <functional>
 #include <string>
 
 #include <CLI/CLI.hpp>
@@ -12,7 +13,7 @@
 namespace srbf::cli {
 
 struct RenderArgs {
-    std::string scene, method = "mis", heuristic = "power", sampler = "sobol", aov, device, cache;
+    std::string scene, method = "mis", heuristic = "power", sampler = "sobol", aov = "none", device, cache;
     std::string srbfTechnique = "ris", risTarget = "true", srbfTarget = "true", srbfProposal = "srbf", srbfBroad = "mis";
     std::uint32_t seed = 0, keep = 8, candidates = kRisDefaultCandidates, oracleCandidates = kOracleCandidates;
     std::uint32_t risPicks = 1, srbfPicks = kSrbfPicks;
@@ -32,8 +33,11 @@ void addRenderArgs(CLI::App* cmd, RenderArgs& args, bool withMethod = true);
 render::RenderOptions renderOptions(const RenderArgs& args);
 
 // Loads and prepares args.scene, prints a one-line summary, and fits (or loads from the cache)
-// the SRBF lobes when `options` asks for --method srbf.
-render::PreparedScene loadPreparedScene(const RenderArgs& args, const render::RenderOptions& options);
-render::PreparedScene loadPreparedScene(const RenderArgs& args, bool fitLobes);
+// the SRBF lobes when `options` asks for --method srbf. checkScene, if given, sees the loaded
+// scene before anything is prepared or fitted (and may throw).
+render::PreparedScene loadPreparedScene(const RenderArgs& args, const render::RenderOptions& options,
+                                        const std::function<void(const scene::Scene&)>& checkScene = {});
+render::PreparedScene loadPreparedScene(const RenderArgs& args, bool fitLobes,
+                                        const std::function<void(const scene::Scene&)>& checkScene = {});
 
 }  // namespace srbf::cli

@@ -2,6 +2,8 @@
 // (shaders/lib/brdf_table.glsl) and the albedo quadrature.
 #include <gtest/gtest.h>
 
+#include <sys/stat.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -405,6 +407,12 @@ TEST(Merl, BadFilesAreClearErrors) {
     writeBytes(dir / "nan.binary", bytes.data(), bytes.size());
     expectBrdfError([&] { loadMerl(dir / "nan.binary"); }, "nan.binary", "NaN");
     fs::remove(dir / "nan.binary");
+    // Finite, but beyond float range once scaled.
+    const double huge = 1e300;
+    std::memcpy(bytes.data() + 12 + 8 * 1000, &huge, 8);
+    writeBytes(dir / "huge.binary", bytes.data(), bytes.size());
+    expectBrdfError([&] { loadMerl(dir / "huge.binary"); }, "huge.binary", "beyond the largest value accepted");
+    fs::remove(dir / "huge.binary");
 
     // Only MERL's resolution can be written.
     expectBrdfError([&] { writeMerl(dir / "lambert.binary", makeLambert(vec3(0.5f))); }, "lambert.binary",
@@ -579,6 +587,18 @@ TEST(Cornell, BadFilesAreClearErrors) {
     nanText.replace(value, 8, "nan");
     writeBytes(dir / "nan_row.brdf", nanText.data(), nanText.size());
     expectBrdfError([&] { readCornellSamples(dir / "nan_row.brdf"); }, "nan_row.brdf", "NaN");
+
+    // Finite as a double, beyond float range: refused at load, not left to overflow the render.
+    std::string huge = text;
+    huge.replace(value, 8, "1e39");
+    writeBytes(dir / "huge.brdf", huge.data(), huge.size());
+    expectBrdfError([&] { readCornellSamples(dir / "huge.brdf"); }, "huge.brdf", "beyond the largest accepted");
+
+    const fs::path fifo = dir / "fifo.brdf";
+    fs::remove(fifo);
+    ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+    expectBrdfError([&] { readCornellSamples(fifo); }, "fifo.brdf", "not a regular file");
+    fs::remove(fifo);
 
     std::string garbage = text;
     garbage.replace(value, 8, "0.01x");

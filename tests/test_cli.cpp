@@ -2,7 +2,9 @@
 // numbers against metrics computed here.
 #include <gtest/gtest.h>
 
+#include <sys/stat.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
@@ -283,6 +285,169 @@ TEST(Cli, BenchMethodsKeepsTheAspectAndWritesEveryRun) {
     }
     EXPECT_EQ(rows, 12);
     EXPECT_EQ(timeRows, 4);
+}
+
+TEST(Cli, OutputsNeverReplaceInputsAndComeAsOneUnit) {
+    const fs::path dir = scratch();
+    const fs::path env = goodExr(dir, "env.exr", 8, 4);
+    std::string text = readText(writeScene(dir));
+    text.replace(text.find("\"file\": \"") + 9, text.find("grace.hdr") + 9 - (text.find("\"file\": \"") + 9), env.string());
+    const fs::path scene = dir / "scene.json";
+    writeText(scene, text);
+    const std::string envBytes = readText(env), sceneBytes = readText(scene);
+    auto fails = [&](const std::vector<std::string>& extra, const std::string& mentions) {
+        std::vector<std::string> args = {"render", scene.string(), "--spp", "1"};
+        args.insert(args.end(), extra.begin(), extra.end());
+        const Result r = runSrbf(args, dir);
+        EXPECT_NE(r.rc, 0) << r.out;
+        EXPECT_NE(r.err.find(mentions), std::string::npos) << r.err;
+        EXPECT_EQ(readText(env), envBytes);
+        EXPECT_EQ(readText(scene), sceneBytes);
+    };
+    fails({"--out", env.string()}, "--out " + env.string() + ": is an input");
+    fails({"--out", (dir / "x.exr").string(), "--png", scene.string()}, "--png");
+    fails({"--out", (dir / "x.exr").string(), "--png", (dir / "x.exr").string()}, "is also the --out output");
+    fs::create_symlink(env, dir / "alias.exr");
+    fails({"--out", (dir / "alias.exr").string()}, "is an input");
+    EXPECT_FALSE(fs::exists(dir / "x.exr"));
+    // The PNG cannot be put in place (its path is a directory): neither file is written.
+    fs::create_directories(dir / "taken.png");
+    fails({"--out", (dir / "y.exr").string(), "--png", (dir / "taken.png").string()}, "taken.png");
+    EXPECT_FALSE(fs::exists(dir / "y.exr"));
+    // A temporary left by a process that no longer exists (killed mid-write) is removed.
+    const pid_t child = fork();
+    if (child == 0) _exit(0);
+    ASSERT_GT(child, 0);
+    waitpid(child, nullptr, 0);
+    const fs::path stale = dir / (".z.exr.tmp." + std::to_string(child) + ".0");
+    writeText(stale, "half-written");
+    const Result ok = runSrbf({"render", scene.string(), "--spp", "1", "--out", (dir / "z.exr").string()}, dir);
+    ASSERT_EQ(ok.rc, 0) << ok.err;
+    EXPECT_FALSE(fs::exists(stale));
+    EXPECT_TRUE(fs::exists(dir / "z.exr") && fs::exists(dir / "z.png"));
+    for (const auto& e : fs::directory_iterator(dir))
+        EXPECT_EQ(e.path().filename().string().find(".tmp."), std::string::npos) << e.path();
+}
+
+TEST(Cli, BlackMapRendersBlackWithEveryMethod) {
+    // No light: the env fit has no lobes, and srbf renders with env sampling, as mis does.
+    const fs::path dir = scratch();
+    const fs::path env = dir / "black.exr";
+    srbf::io::writeExr(env, Image(8, 4));
+    std::string text = readText(writeScene(dir));
+    const std::size_t at = text.find("\"file\": \"") + 9;
+    text.replace(at, text.find('"', at) - at, env.string());
+    writeText(dir / "scene.json", text);
+    for (const char* method : {"mis", "srbf", "brdf-srbf"}) {
+        const fs::path out = dir / (std::string(method) + ".exr");
+        const Result r = runSrbf({"render", (dir / "scene.json").string(), "--method", method, "--spp", "2", "--out",
+                                  out.string(), "--env-lobes", "2", "--brdf-lobes", "1", "--brdf-bins", "2", "--no-cache"},
+                                 dir);
+        ASSERT_EQ(r.rc, 0) << method << ": " << r.err;
+        const Image img = srbf::io::readImage(out);
+        EXPECT_EQ(*std::max_element(img.rgb.begin(), img.rgb.end()), 0.0f) << method;
+    }
+    const Result r = runSrbf({"render", (dir / "scene.json").string(), "--aov", "", "--out", (dir / "a.exr").string()}, dir);
+    EXPECT_NE(r.rc, 0);
+    EXPECT_NE(r.err.find("--aov"), std::string::npos) << r.err;
+}
+
+TEST(Cli, FitCacheEntriesAreCheckedAndRefittedWhenWrong) {
+    const fs::path dir = scratch();
+    const fs::path cache = dir / "cache";
+    // Two scenes: their own maps and Lambert albedos, so their cache keys differ.
+    auto scene = [&](const std::string& name, float albedo) {
+        const fs::path env = goodExr(dir, name + ".exr", 16 + int(albedo * 10), 8);
+        std::string text = readText(writeScene(dir, "\"type\": \"lambert\", \"albedo\": [" + std::to_string(albedo) +
+                                                         ", " + std::to_string(albedo) + ", " + std::to_string(albedo) + "]"));
+        const std::size_t at = text.find("\"file\": \"") + 9;
+        text.replace(at, text.find('"', at) - at, env.string());
+        writeText(dir / (name + ".json"), text);
+        return dir / (name + ".json");
+    };
+    const fs::path a = scene("a", 0.3f), b = scene("b", 0.6f);
+    auto render = [&](const fs::path& s, const fs::path& cacheDir) {
+        return runSrbf({"render", s.string(), "--method", "srbf", "--spp", "1", "--out", (dir / "o.exr").string(),
+                        "--env-lobes", "2", "--brdf-lobes", "1", "--brdf-bins", "2", "--cache", cacheDir.string()},
+                       dir);
+    };
+    auto entries = [&](const std::string& prefix) {
+        std::vector<fs::path> out;
+        for (const auto& e : fs::directory_iterator(cache))
+            if (e.path().filename().string().rfind(prefix, 0) == 0) out.push_back(e.path());
+        std::sort(out.begin(), out.end());
+        return out;
+    };
+    Result r = render(a, cache);
+    ASSERT_EQ(r.rc, 0) << r.err;
+    EXPECT_NE(r.out.find("fitting"), std::string::npos) << r.out;
+    const fs::path envA = entries("env-").at(0), brdfA = entries("brdf-").at(0);
+    r = render(a, cache);
+    ASSERT_EQ(r.rc, 0) << r.err;
+    EXPECT_EQ(r.out.find("fitting"), std::string::npos) << r.out;  // both from the cache
+    // A corrupt entry: refitted and replaced.
+    const std::string good = readText(envA);
+    writeText(envA, good.substr(0, good.size() / 2));
+    r = render(a, cache);
+    ASSERT_EQ(r.rc, 0) << r.err;
+    EXPECT_NE(r.err.find("ignoring the cached fit " + envA.string()), std::string::npos) << r.err;
+    EXPECT_EQ(readText(envA), good);
+    // Entries that parse but hold another input's fit, under b's keys.
+    r = render(b, cache);
+    ASSERT_EQ(r.rc, 0) << r.err;
+    for (const std::string prefix : {"env-", "brdf-"}) {
+        const auto all = entries(prefix);
+        ASSERT_EQ(all.size(), 2u);
+        const fs::path& mine = prefix == "env-" ? envA : brdfA;
+        const fs::path other = all[0] == mine ? all[1] : all[0];
+        writeText(other, readText(mine));
+        r = render(b, cache);
+        ASSERT_EQ(r.rc, 0) << r.err;
+        EXPECT_NE(r.err.find("ignoring the cached fit " + other.string() + " (fitted to another"), std::string::npos)
+            << r.err;
+        EXPECT_NE(readText(other), readText(mine));
+    }
+    // A cache folder that cannot be made: the render still succeeds.
+    writeText(dir / "file", "x");
+    r = render(a, dir / "file" / "cache");
+    EXPECT_EQ(r.rc, 0) << r.err;
+    EXPECT_NE(r.err.find("cannot write the fit cache"), std::string::npos) << r.err;
+}
+
+TEST(Cli, FifosAreRefusedNotWaitedOn) {
+    const fs::path dir = scratch();
+    const fs::path fifo = dir / "fifo";
+    ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+    const fs::path exr = goodExr(dir, "a.exr");
+    for (const std::vector<std::string>& args :
+         {std::vector<std::string>{"render", fifo.string(), "--out", (dir / "x.exr").string()},
+          {"compare", fifo.string(), exr.string()},
+          {"fit", "env", fifo.string(), "--lobes", "2", "--out", (dir / "x.txt").string()}}) {
+        const Result r = runSrbf(args, dir);
+        expectFailsNaming(r, fifo);
+        EXPECT_NE(r.err.find("not a regular file"), std::string::npos) << r.err;
+    }
+    // A glTF whose buffer is a FIFO: refused; whose (unused) image is one: read past.
+    const float tri[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+    writeText(dir / "tri.bin", std::string(reinterpret_cast<const char*>(tri), sizeof(tri)));
+    auto gltf = [&](const std::string& buffer, const std::string& image) {
+        return R"({"asset": {"version": "2.0"}, "buffers": [{"uri": ")" + buffer + R"(", "byteLength": 36}],
+  "bufferViews": [{"buffer": 0, "byteLength": 36}],
+  "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0, 0, 0], "max": [1, 1, 0]}],
+  "images": [{"uri": ")" + image + R"("}],
+  "meshes": [{"primitives": [{"attributes": {"POSITION": 0}}]}], "nodes": [{"mesh": 0}], "scenes": [{"nodes": [0]}], "scene": 0})";
+    };
+    std::string text = readText(writeScene(dir));
+    text.replace(text.find("{\"sphere\""), text.find("\"material\": \"m\"}") - text.find("{\"sphere\""),
+                 "{\"mesh\": \"mesh.gltf\", ");
+    writeText(dir / "scene.json", text);
+    writeText(dir / "mesh.gltf", gltf("fifo", "tri.bin"));
+    Result r = runSrbf({"render", (dir / "scene.json").string(), "--spp", "1", "--out", (dir / "m.exr").string()}, dir);
+    EXPECT_NE(r.rc, 0);
+    EXPECT_NE(r.err.find("not a regular file"), std::string::npos) << r.err;
+    writeText(dir / "mesh.gltf", gltf("tri.bin", "fifo"));
+    r = runSrbf({"render", (dir / "scene.json").string(), "--spp", "1", "--out", (dir / "m.exr").string()}, dir);
+    EXPECT_EQ(r.rc, 0) << r.err;
 }
 
 TEST(Cli, RenderBadInputsFailWithoutOutput) {

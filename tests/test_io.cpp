@@ -3,6 +3,11 @@
 // directly, from a Radiance RGBE decoder written here, and from formulas computed here.
 #include <gtest/gtest.h>
 
+#include <sys/stat.h>
+#include <csignal>
+#include <unistd.h>
+#include <sys/wait.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -475,6 +480,26 @@ TEST(TexelPolicy, NanInfRejectedUnderRadianceKeptUnderRaw) {
     }
 }
 
+TEST(TexelPolicy, TexelsBeyondTheAcceptedRangeAreRefused) {
+    // Finite floats near the float maximum overflow the renderer's sums and ratios: refused
+    // under Radiance, naming the texel; kept under Raw.
+    const int w = 8, h = 5;
+    auto v = patternChannels(w, h, 3);
+    v[2][3 * w + 6] = 3e38f;
+    const fs::path p = scratch() / "huge.exr";
+    writeTestExr(p, w, h, "RGB", Imf::FLOAT, Imf::ZIP_COMPRESSION, v);
+    try {
+        (void)readImage(p, TexelPolicy::Radiance);
+        ADD_FAILURE() << "3e38 accepted under Radiance";
+    } catch (const ImageError& e) {
+        const std::string what = e.what();
+        EXPECT_EQ(what.rfind(p.string(), 0), 0u) << what;
+        EXPECT_NE(what.find("texel (6, 3)"), std::string::npos) << what;
+        EXPECT_NE(what.find("1e20"), std::string::npos) << what;
+    }
+    EXPECT_EQ(readImage(p, TexelPolicy::Raw).texel(6, 3)[2], 3e38f);
+}
+
 TEST(TexelPolicy, NegativesClampedAndCountedUnderRadiance) {
     const int w = 4, h = 3;
     auto v = patternChannels(w, h, 3);
@@ -603,6 +628,29 @@ TEST(AtomicWrite, FailedWriterLeavesNothingAndKeepsOlderFile) {
     EXPECT_EQ(std::distance(fs::directory_iterator(dir), fs::directory_iterator()), 1);
 }
 
+TEST(AtomicWrite, SignalDuringTheWriteLeavesNoTemporary) {
+    // A child writes two files together and is sent SIGTERM (then SIGINT) mid-write: it dies of
+    // the signal, and neither file nor any temporary remains.
+    for (int sig : {SIGTERM, SIGINT}) {
+        const fs::path dir = scratch() / ("signal" + std::to_string(sig));
+        fs::create_directories(dir);
+        const pid_t child = fork();
+        ASSERT_GE(child, 0);
+        if (child == 0) {
+            srbf::io::writeFilesTogether({{dir / "a.exr", [](const fs::path& tmp) { writeText(tmp, "a"); }},
+                                          {dir / "a.png", [&](const fs::path& tmp) {
+                                               writeText(tmp, "half");
+                                               ::raise(sig);
+                                           }}});
+            _exit(0);  // not reached
+        }
+        int status = 0;
+        ASSERT_EQ(waitpid(child, &status, 0), child);
+        EXPECT_TRUE(WIFSIGNALED(status) && WTERMSIG(status) == sig) << status;
+        EXPECT_TRUE(fs::is_empty(dir)) << fs::directory_iterator(dir)->path();
+    }
+}
+
 TEST(AtomicWrite, FailedImageWritesLeaveNothing) {
     const fs::path dir = scratch();
     writeText(dir / "keep.exr", "older");
@@ -625,7 +673,11 @@ TEST(BadInput, MissingEmptyAndTextFiles) {
     expectImageError(dir / "empty.exr");
     writeText(dir / "text.exr", "this is not an image\n");
     expectImageError(dir / "text.exr", "not an OpenEXR");
-    expectImageError(dir);  // a directory
+    expectImageError(dir, "a directory");
+    const fs::path fifo = dir / "fifo.exr";
+    ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+    expectImageError(fifo, "not a regular file");  // refused, not waited on
+    fs::remove(fifo);
     // A PNG is a real image, but not one this reader takes (stb would guess-decode it).
     Image small(2, 2);
     srbf::io::writePngPreview(dir / "p.hdr", small);

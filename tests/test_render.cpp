@@ -10,6 +10,7 @@
 #include <cstdlib>
 #include <filesystem>
 
+#include "io/brdf.h"
 #include "io/image.h"
 #include "lib/latlong.glsl"
 #include "mesh_util.h"
@@ -226,6 +227,33 @@ TEST_F(RenderTest, ImageDoesNotDependOnThePassSize) {
                     stats.resumedDispatches, worst);
         EXPECT_LT(worst, 1e-4) << "method " << method;
     }
+}
+
+TEST(PreparedScene, MaterialsNamingOneFileShareItsTable) {
+    // Twelve uses of one measured file (once beyond the storage buffer range at 8) and a
+    // Lambert: one table, one set of sampling distributions.
+    const auto env = writeEnv("share.exr", 8, 4, [](vec3, int, int) { return vec3(1.0f); });
+    scene::Scene s = sphereScene(env, vec3(0.5f), 8);
+    const std::filesystem::path garnet = std::filesystem::path(SRBF_SCENES) / "brdf" / "garnet_red.brdf";
+    for (int i = 0; i < 12; ++i) {
+        scene::Material m;
+        m.name = "garnet" + std::to_string(i);
+        m.type = scene::Material::Type::Measured;
+        m.file = garnet;
+        s.materials.push_back(m);
+    }
+    scene::Scene single = sphereScene(env, vec3(0.5f), 8);
+    single.materials.push_back(s.materials[1]);
+    const render::PreparedScene one = render::prepareScene(single);
+    const render::PreparedScene p = render::prepareScene(s);
+    const io::BrdfTable table = io::loadCornell(garnet);
+    EXPECT_EQ(p.brdfTexels.size(), table.rgb.size());
+    for (int i = 2; i <= 12; ++i) {
+        EXPECT_EQ(p.materials[i].table, p.materials[1].table);
+        EXPECT_EQ(p.materials[i].kind, p.materials[1].kind);
+    }
+    EXPECT_EQ(p.materials[0].kind.x, kMaterialLambert);
+    EXPECT_EQ(p.dist.size(), one.dist.size());  // one set of distributions, not twelve
 }
 
 TEST_F(RenderTest, AovsDescribeTheGeometry) {

@@ -12,6 +12,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <iterator>
 #include <limits>
 #include <set>
@@ -471,7 +472,31 @@ TEST(SceneErrors, MissingFile) {
     expectError("missing_brdf", s, "materials.paint.file", "gone.brdf");
     s = validScene();
     s["envmaps"][0]["file"] = ".";  // a directory is not a file
-    expectError("env_directory", s, "envmaps[0].file", "not a regular file");
+    expectError("env_directory", s, "envmaps[0].file", "a directory, not a file");
+}
+
+TEST(SceneErrors, HostileTextGivesShortErrorsQuickly) {
+    // A megabyte of '[' (once minutes to report, quadratic in the depth).
+    expectErrorText("deep", std::string(1 << 20, '['), "", "nested deeper than 32 levels");
+    // A 1 MB unknown key with a NUL in it: quoted in short, escaped.
+    json s = validScene();
+    s["camera"][std::string("x\0y", 3) + std::string(1 << 20, 'k')] = 1;
+    const fs::path file = writeScene("long_key", s);
+    try {
+        loadScene(file);
+        ADD_FAILURE() << "loaded";
+    } catch (const SceneError& e) {
+        const std::string msg = e.what();
+        EXPECT_LT(msg.size(), 600u) << msg.substr(0, 600);
+        EXPECT_NE(msg.find("camera.x\\x00ykkk"), std::string::npos) << msg.substr(0, 600);
+        EXPECT_NE(msg.find("unknown key"), std::string::npos) << msg.substr(0, 600);
+    }
+    s = validScene();
+    s["envmaps"][0]["file"] = std::string("env.hdr\0.exr", 12);
+    expectError("nul_name", s, "envmaps[0].file", "NUL");
+    s = validScene();
+    s["camera"]["eye"] = {3e38, 3e38, 3e38};
+    expectError("far_eye", s, "camera.eye[0]", "beyond the coordinates");
 }
 
 TEST(SceneErrors, UndefinedMaterial) {
@@ -881,6 +906,53 @@ TEST(Gltf, RequiredUnsupportedExtensionIsAnError) {
     b.doc()["extensionsRequired"] = {"KHR_materials_emissive_strength"};
     b.writeGltf(tmpDir() / "scenes" / "materials_ext.gltf");
     EXPECT_EQ(loadSceneJson("materials_ext", sceneAround("materials_ext.gltf")).mesh.triangles.size(), 1u);
+}
+
+TEST(Gltf, DeepChainsLoadAndExplodingHierarchiesAreRefused) {
+    // 10,000 nodes, each the only child of the one before (once a stack overflow), each
+    // translating by (0, 0, 1e-3): the triangle ends up at z = 10.
+    GltfBuilder b;
+    const int mesh = b.mesh({{{"attributes", {{"POSITION", b.positions({{0, 0, 0}, {1, 0, 0}, {0, 1, 0}})}}}}});
+    const int depth = 10000;
+    for (int i = 0; i < depth; ++i) {
+        json n = {{"translation", {0, 0, 1e-3}}};
+        if (i + 1 < depth) n["children"] = {i + 1};
+        else n["mesh"] = mesh;
+        b.node(n);
+    }
+    b.doc()["scenes"] = {{{"nodes", {0}}}};
+    b.writeGltf(tmpDir() / "scenes" / "chain.gltf");
+    const Scene s = loadSceneJson("chain", sceneAround("chain.gltf"));
+    ASSERT_EQ(s.mesh.triangles.size(), 1u);
+    EXPECT_TRUE(hasVertex(s, {0, 0, 10}, 1e-3));
+    // 40 levels, each listing the next twice: 2^40 instances in 2 KB.
+    GltfBuilder e;
+    const int m = e.mesh({{{"attributes", {{"POSITION", e.positions({{0, 0, 0}, {1, 0, 0}, {0, 1, 0}})}}}}});
+    for (int i = 0; i < 40; ++i) e.node(i + 1 < 40 ? json{{"children", {i + 1, i + 1}}} : json{{"mesh", m}});
+    e.doc()["scenes"] = {{{"nodes", {0}}}};
+    e.writeGltf(tmpDir() / "scenes" / "explode.gltf");
+    expectError("explode", sceneAround("explode.gltf"), "objects[0].mesh", "instances more than");
+}
+
+TEST(Gltf, ValuesTinygltfWouldReplaceAreRefused) {
+    auto broken = [](const std::string& name, const std::function<void(json&)>& edit, const std::string& mentions) {
+        GltfBuilder b;
+        const int pos = b.positions({{0, 0, 0}, {1, 0, 0}, {0, 1, 0}});
+        b.node({{"mesh", b.mesh({{{"attributes", {{"POSITION", pos}}}}})}});
+        edit(b.doc());
+        b.writeGltf(tmpDir() / "scenes" / (name + ".gltf"));
+        expectError(name, sceneAround(name + ".gltf"), "objects[0].mesh", mentions);
+    };
+    broken("neg_offset", [](json& d) { d["accessors"][0]["byteOffset"] = -4; }, "accessors[0].byteOffset");
+    broken("huge_count", [](json& d) { d["accessors"][0]["count"] = 2147483648ll; }, "past the end");
+    broken("bad_mode", [](json& d) { d["meshes"][0]["primitives"][0]["mode"] = -1; }, "mode");
+    broken("short_matrix", [](json& d) { d["nodes"][0]["matrix"] = {1, 0, 0}; }, "nodes[0].matrix");
+    broken("old_version", [](json& d) { d["asset"]["version"] = "1.0"; }, "asset.version");
+    broken("sparse_count", [](json& d) {
+        d["accessors"][0]["sparse"] = {{"count", 2147483648ll},
+                                       {"indices", {{"bufferView", 0}, {"componentType", 5125}}},
+                                       {"values", {{"bufferView", 0}}}};
+    }, "sparse.count");
 }
 
 TEST(Gltf, BrokenFilesAreErrors) {

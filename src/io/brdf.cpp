@@ -10,8 +10,13 @@
 #include <string_view>
 
 #include "io/atomic_file.h"
+#include "io/files.h"
 
 namespace srbf::io {
+
+namespace {
+constexpr std::uintmax_t kMaxTextBytes = 256u << 20;  // Cornell and fit files are a few MB
+}  // namespace
 
 namespace {
 
@@ -111,6 +116,9 @@ double parseNumber(const std::filesystem::path& path, std::size_t line, std::str
         fail(path, "line " + std::to_string(line) + ": '" + std::string(token) + "' is not a number");
     if (!std::isfinite(v))
         fail(path, "line " + std::to_string(line) + ": non-finite value '" + std::string(token) + "' (NaN/Inf)");
+    if (std::abs(v) > kMaxInputValue)
+        fail(path, "line " + std::to_string(line) + ": value '" + std::string(token) +
+                       "' beyond the largest accepted (1e20)");
     return v;
 }
 
@@ -186,8 +194,7 @@ glm::dvec3 directionalAlbedo(const BrdfTable& table, double thetaO, int nTheta, 
 // ---- MERL -------------------------------------------------------------------------------------
 
 BrdfTable loadMerl(const std::filesystem::path& path) {
-    std::error_code ec;
-    if (!std::filesystem::is_regular_file(path, ec)) fail(path, "no such file");
+    if (const std::string problem = inputFileProblem(path, kMerlFileBytes); !problem.empty()) fail(path, problem);
     const std::vector<char> bytes = readWholeFile(path);
     if (bytes.size() < 12)
         fail(path, "expected " + std::to_string(kMerlFileBytes) + " bytes (MERL 90x90x180), got " +
@@ -220,6 +227,9 @@ BrdfTable loadMerl(const std::filesystem::path& path) {
             if (!std::isfinite(v))
                 fail(path, "non-finite value (NaN/Inf) in plane " + std::to_string(c) + " at entry " +
                                std::to_string(i));
+            if (std::abs(v * kMerlScale[c]) > kMaxInputValue)
+                fail(path, "plane " + std::to_string(c) + ", entry " + std::to_string(i) +
+                               ": magnitude beyond the largest value accepted (1e20 after MERL's scale)");
             t.rgb[3 * i + c] = float(v * kMerlScale[c]);
         }
     return t;
@@ -264,8 +274,7 @@ glm::dvec3 spectrumToRgb(std::span<const double, kCornellWavelengths> values) {
 
 std::vector<CornellSample> readCornellSamples(const std::filesystem::path& path,
                                               CornellReport* report) {
-    std::error_code ec;
-    if (!std::filesystem::is_regular_file(path, ec)) fail(path, "no such file");
+    if (const std::string problem = inputFileProblem(path, kMaxTextBytes); !problem.empty()) fail(path, problem);
     std::ifstream in(path);
     if (!in) fail(path, "cannot open file");
 
@@ -465,8 +474,7 @@ BrdfTable loadCornell(const std::filesystem::path& path, CornellReport* report, 
 // ---- ABC --------------------------------------------------------------------------------------
 
 std::vector<AbcFit> readAbcFits(const std::filesystem::path& path) {
-    std::error_code ec;
-    if (!std::filesystem::is_regular_file(path, ec)) fail(path, "no such file");
+    if (const std::string problem = inputFileProblem(path, kMaxTextBytes); !problem.empty()) fail(path, problem);
     std::ifstream in(path);
     if (!in) fail(path, "cannot open file");
     std::vector<AbcFit> fits;

@@ -23,6 +23,7 @@
 #include <stb_image_write.h>
 
 #include "io/atomic_file.h"
+#include "io/files.h"
 #include "lib/display.glsl"
 
 namespace srbf::io {
@@ -202,6 +203,7 @@ void applyPolicy(const std::filesystem::path& path, Image& image, TexelPolicy po
     bool anyFinite = false;
     long long firstBad = -1;
     float lo = std::numeric_limits<float>::infinity(), hi = -lo;
+    long long firstHuge = -1;
     for (std::size_t i = 0; i < image.rgb.size(); ++i) {
         const float v = image.rgb[i];
         if (std::isnan(v)) {
@@ -209,6 +211,7 @@ void applyPolicy(const std::filesystem::path& path, Image& image, TexelPolicy po
         } else if (std::isinf(v)) {
             ++r.inf;
         } else {
+            if (std::abs(v) > kMaxInputValue && firstHuge < 0) firstHuge = static_cast<long long>(i);
             anyFinite = true;
             lo = std::min(lo, v);
             hi = std::max(hi, v);
@@ -228,6 +231,14 @@ void applyPolicy(const std::filesystem::path& path, Image& image, TexelPolicy po
                        std::to_string(r.inf) + " Inf), first at texel (" + std::to_string(x) + ", " +
                        std::to_string(y) + ")");
     }
+    if (firstHuge >= 0) {
+        const long long t = firstHuge / 3;
+        char value[32];
+        std::snprintf(value, sizeof(value), "%.4g", double(image.rgb[std::size_t(firstHuge)]));
+        fail(path, "texel (" + std::to_string(t % image.width) + ", " + std::to_string(t / image.width) + ") is " +
+                       value + ", beyond the largest value accepted (1e20: sums and ratios over the map must "
+                       "stay within float range)");
+    }
     if (r.negative > 0)
         for (float& v : image.rgb) v = std::max(v, 0.0f);
 }
@@ -244,6 +255,7 @@ std::uint8_t srgbByte(float linear) { return static_cast<std::uint8_t>(std::lrou
 }  // namespace
 
 Image readImage(const std::filesystem::path& path, TexelPolicy policy, TexelReport* report) {
+    if (const std::string problem = inputFileProblem(path); !problem.empty()) fail(path, problem);
     Image image = detectFormat(path) == Format::Exr ? readExr(path) : readHdr(path);
     TexelReport local;
     applyPolicy(path, image, policy, report ? *report : local);
@@ -287,8 +299,18 @@ void writePngPreview(const std::filesystem::path& path, const Image& image, floa
     }
     try {
         writeFileAtomically(path, [&](const std::filesystem::path& tmp) {
-            if (!stbi_write_png(tmp.c_str(), image.width, image.height, 3, bytes.data(), image.width * 3))
-                throw ImageError(path.string() + ": cannot write PNG");
+            // Encoded in memory and written here, since stbi_write_png ignores write errors
+            // (a full disk gave a truncated PNG reported as written).
+            std::string png;
+            auto append = [](void* ctx, void* data, int size) {
+                static_cast<std::string*>(ctx)->append(static_cast<const char*>(data), std::size_t(size));
+            };
+            if (!stbi_write_png_to_func(append, &png, image.width, image.height, 3, bytes.data(), image.width * 3))
+                throw ImageError(path.string() + ": cannot encode PNG");
+            std::ofstream out(tmp, std::ios::binary);
+            out.write(png.data(), std::streamsize(png.size()));
+            out.close();
+            if (!out) throw ImageError(path.string() + ": cannot write PNG (disk full or not writable?)");
         });
     } catch (const ImageError&) {
         throw;

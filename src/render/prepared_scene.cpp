@@ -1,5 +1,7 @@
 #include "render/prepared_scene.h"
 
+#include "io/files.h"
+
 #include <algorithm>
 #include <cmath>
 #include <vector>
@@ -39,11 +41,17 @@ PreparedScene prepareScene(const scene::Scene& scene) {
         p.attrs[i].n2 = glm::vec4(normal(t.z), 0.0f);
     }
 
+    // Materials that name the same file (after links) share its table and distributions.
+    std::vector<std::pair<std::filesystem::path, MaterialGpu>> loaded;
     for (const scene::Material& m : scene.materials) {
         MaterialGpu g{};
         g.albedo = glm::vec4(m.albedo, 0.0f);
         g.kind = glm::uvec4(kMaterialLambert, 0u, 0u, 0u);
-        if (m.type == scene::Material::Type::Measured) {
+        const auto same = std::find_if(loaded.begin(), loaded.end(), [&](const auto& l) { return io::sameFile(l.first, m.file); });
+        if (m.type == scene::Material::Type::Measured && same != loaded.end()) {
+            g = same->second;
+            g.albedo = glm::vec4(m.albedo, 0.0f);
+        } else if (m.type == scene::Material::Type::Measured) {
             const std::string ext = m.file.extension().string();
             io::BrdfTable table;
             if (ext == ".brdf") table = io::loadCornell(m.file);
@@ -57,6 +65,7 @@ PreparedScene prepareScene(const scene::Scene& scene) {
             const std::uint32_t length = appendBrdfSamplingDistributions(table, p.dist);
             g.kind = glm::uvec4(kMaterialMeasured, offset, length, 0u);
             g.table = glm::uvec4(table.nThetaH, table.nThetaD, table.nPhiD, base);
+            loaded.emplace_back(m.file, g);
         }
         p.materials.push_back(g);
     }
@@ -199,6 +208,7 @@ void setSrbfLobes(PreparedScene& p, const std::vector<SrbfLobe>& envWorld,
         return sgLogIntegralBound(a.rgbLogLum.w, a.axisSharpness.w) > sgLogIntegralBound(b.rgbLogLum.w, b.axisSharpness.w);
     });
     p.envLobeCount = std::uint32_t(envWorld.size());
+    p.srbfLobesSet = true;
     p.envLobesSorted = true;
     for (std::size_t m = 0; m < p.materials.size(); ++m) {
         p.materials[m].srbf = glm::uvec4(0u);

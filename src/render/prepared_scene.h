@@ -22,6 +22,7 @@ struct PreparedScene {
     std::vector<SgLobeGpu> lobes;   // SRBF lobes: the env lobes (world space) first, then materials'
     std::uint32_t envLobeCount = 0;
     bool envLobesSorted = false;    // in decreasing sgLogIntegralBound (setSrbfLobes sorts them)
+    bool srbfLobesSet = false;      // setSrbfLobes was called (a black map has no env lobes)
     scene::Camera camera;
 
     SceneView view() const {

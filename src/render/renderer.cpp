@@ -67,7 +67,7 @@ std::uint32_t heuristicFromName(const std::string& name) {
 }
 
 std::uint32_t aovFromName(const std::string& name) {
-    if (name.empty() || name == "none") return kAovNone;
+    if (name == "none") return kAovNone;
     if (name == "normal") return kAovNormal;
     if (name == "depth") return kAovDepth;
     if (name == "primitive") return kAovPrimitive;
@@ -93,6 +93,17 @@ Renderer::Renderer(gpu::Context& context, const PreparedScene& scene)
               renderBindings(),
               sizeof(RenderPush)) {
     const std::uint64_t storageLimit = context.info().maxStorageBufferRange;
+    const std::uint64_t pixels = std::uint64_t(scene.camera.width) * std::uint64_t(scene.camera.height);
+    if (pixels * sizeof(glm::vec4) > storageLimit) {
+        const auto side = std::uint64_t(std::sqrt(double(storageLimit / sizeof(glm::vec4))));
+        throw std::runtime_error("the image " + std::to_string(scene.camera.width) + "x" +
+                                 std::to_string(scene.camera.height) + " needs " +
+                                 std::to_string(pixels * sizeof(glm::vec4) >> 20) +
+                                 " MiB of accumulation (16 bytes per pixel), beyond this device's storage buffer range (" +
+                                 std::to_string(storageLimit >> 20) + " MiB): at most " +
+                                 std::to_string(storageLimit / sizeof(glm::vec4)) + " pixels, e.g. " +
+                                 std::to_string(side) + "x" + std::to_string(side));
+    }
     if (scene.brdfTexels.size() * sizeof(float) > storageLimit || scene.dist.size() * sizeof(float) > storageLimit)
         throw std::runtime_error("the scene's measured BRDF tables or sampling distributions exceed this device's "
                                  "storage buffer range (" + std::to_string(storageLimit) + " bytes)");
@@ -115,7 +126,7 @@ double Renderer::renderPass(gpu::Buffer& accum, const RenderOptions& options, st
                             std::uint32_t samples) {
     const scene::Camera& cam = scene_.camera;
     if (samples == 0) throw std::invalid_argument("a render pass needs at least 1 sample");
-    if (needsSrbfLobes(options) && scene_.envLobeCount == 0)
+    if (needsSrbfLobes(options) && !scene_.srbfLobesSet)
         throw std::invalid_argument("--method srbf and brdf-srbf need fitted SRBF lobes (setSrbfLobes)");
     for (std::uint32_t k : {options.risCandidates, options.oracleCandidates})
         if (k < 2 || k % 2 != 0 || k > kMaxRisCandidates)

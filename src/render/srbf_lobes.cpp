@@ -1,10 +1,13 @@
 #include "render/srbf_lobes.h"
 
+#include <cctype>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <functional>
 #include <iterator>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 
@@ -39,17 +42,55 @@ double secondsSince(std::chrono::steady_clock::time_point t) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
 }
 
+// A cache entry is used only if it reads and holds the fit asked for (`check` returns why
+// not, or ""); otherwise it is fitted again and replaced.
+template <class File>
+std::optional<File> readCacheEntry(const std::filesystem::path& file, File (*read)(const std::filesystem::path&),
+                                   const std::function<std::string(const File&)>& check) {
+    std::error_code ec;
+    if (!std::filesystem::exists(file, ec)) return std::nullopt;
+    std::string problem;
+    try {
+        File f = read(file);
+        problem = check(f);
+        if (problem.empty()) return f;
+    } catch (const std::exception& e) {
+        problem = e.what();
+    }
+    std::fprintf(stderr, "srbf: warning: ignoring the cached fit %s (%s); fitting again\n", file.string().c_str(),
+                 problem.c_str());
+    return std::nullopt;
+}
+
+// A cache that cannot be written costs the next run a fit, not this run its image.
+void writeCacheEntry(const std::filesystem::path& dir, const std::function<void()>& write) {
+    try {
+        std::filesystem::create_directories(dir);
+        write();
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "srbf: warning: cannot write the fit cache (%s); continuing without it\n", e.what());
+    }
+}
+
 std::vector<fit::EnvLobe> envLobes(const scene::EnvMap& e, const SrbfFitSettings& s, const std::filesystem::path& dir) {
     std::ostringstream settings;
     settings << "env v2 lobes=" << s.envLobes << " max_error=" << s.envMaxError;
     const std::filesystem::path file = dir / ("env-" + key(hashFile(e.file), settings.str()) + ".lobes");
-    if (s.useCache && std::filesystem::exists(file)) {
-        const fit::EnvLobeFile f = fit::readEnvLobeFile(file);
-        std::printf("srbf: %s: %zu env lobes from the cache (%s), relative error %.4f\n", e.file.string().c_str(),
-                    f.lobes.size(), file.string().c_str(), f.relativeError);
-        return f.lobes;
-    }
     const io::Image map = io::readImage(e.file);
+    const auto cached = !s.useCache ? std::nullopt
+                                    : readCacheEntry<fit::EnvLobeFile>(file, &fit::readEnvLobeFile, [&](const fit::EnvLobeFile& f) {
+                                          if (f.requestedLobes != s.envLobes || f.maxError != s.envMaxError)
+                                              return std::string("fitted with other settings");
+                                          if (f.inputWidth != map.width || f.inputHeight != map.height ||
+                                              f.inputHash != fit::hashImage(map))
+                                              return std::string("fitted to another map");
+                                          return std::string();
+                                      });
+    if (cached) {
+        std::printf("srbf: %s: %zu env lobes from the cache (%s), relative error %.4f\n", e.file.string().c_str(),
+                    cached->lobes.size(), file.string().c_str(), cached->relativeError);
+        return cached->lobes;
+    }
     fit::EnvFitOptions options;
     options.lobes = s.envLobes;
     options.maxError = s.envMaxError;
@@ -59,10 +100,7 @@ std::vector<fit::EnvLobe> envLobes(const scene::EnvMap& e, const SrbfFitSettings
     const fit::EnvFitResult r = fit::fitEnv(map, options);
     std::printf("srbf: %s: %zu env lobes, relative error %.4f, %.1f s\n", e.file.string().c_str(), r.lobes.size(),
                 r.relativeError, secondsSince(start));
-    if (s.useCache) {
-        std::filesystem::create_directories(dir);
-        fit::writeEnvLobeFile(file, fit::makeEnvLobeFile(map, options, r));
-    }
+    if (s.useCache) writeCacheEntry(dir, [&] { fit::writeEnvLobeFile(file, fit::makeEnvLobeFile(map, options, r)); });
     return r.lobes;
 }
 
@@ -85,13 +123,25 @@ std::vector<fit::BrdfBinFit> brdfLobes(const scene::Material& m, const SrbfFitSe
         input = hashFile(m.file);
     }
     const std::filesystem::path file = dir / ("brdf-" + key(input, settings.str()) + ".lobes");
-    if (s.useCache && std::filesystem::exists(file)) {
-        const fit::BrdfLobeFile f = fit::readBrdfLobeFile(file);
-        if (f.layout.bins != s.brdfBins || f.lobes != s.brdfLobes)
-            throw std::runtime_error(file.string() + ": cached fit does not match its settings (delete the cache)");
+    // The fit's own record of its input: a measured file's name (the key already hashes its
+    // bytes), a Lambert table's hash (cheap to make: one cell).
+    std::string source = m.type == scene::Material::Type::Lambert ? "lambert" : m.file.filename().string();
+    for (char& c : source)
+        if (std::isspace(static_cast<unsigned char>(c))) c = '_';
+    const auto cached = !s.useCache ? std::nullopt
+                                    : readCacheEntry<fit::BrdfLobeFile>(file, &fit::readBrdfLobeFile, [&](const fit::BrdfLobeFile& f) {
+                                          if (f.layout.bins != s.brdfBins || f.lobes != s.brdfLobes)
+                                              return std::string("fitted with other settings");
+                                          if (f.inputSource != source ||
+                                              (m.type == scene::Material::Type::Lambert &&
+                                               f.inputHash != fit::hashBrdfTable(fit::loadBrdfInput(spec))))
+                                              return "fitted to another " + f.inputSource + " material";
+                                          return std::string();
+                                      });
+    if (cached) {
         std::printf("srbf: material %s: %d x %d BRDF lobes from the cache (%s), relative error %.4f\n", m.name.c_str(),
-                    f.layout.bins, f.lobes, file.string().c_str(), f.relativeError);
-        return f.bins;
+                    cached->layout.bins, cached->lobes, file.string().c_str(), cached->relativeError);
+        return cached->bins;
     }
     const io::BrdfTable table = fit::loadBrdfInput(spec);
     fit::BrdfBinLayout layout;
@@ -105,10 +155,7 @@ std::vector<fit::BrdfBinFit> brdfLobes(const scene::Material& m, const SrbfFitSe
     std::fflush(stdout);
     const fit::BrdfFitResult r = fit::fitBrdf(data, options);
     std::printf("srbf: material %s: relative error %.4f, %.1f s\n", m.name.c_str(), r.relativeError, secondsSince(start));
-    if (s.useCache) {
-        std::filesystem::create_directories(dir);
-        fit::writeBrdfLobeFile(file, fit::makeBrdfLobeFile(data, options, r));
-    }
+    if (s.useCache) writeCacheEntry(dir, [&] { fit::writeBrdfLobeFile(file, fit::makeBrdfLobeFile(data, options, r)); });
     return r.bins;
 }
 

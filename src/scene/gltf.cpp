@@ -1,5 +1,7 @@
 #include "scene/gltf.h"
 
+#include "io/files.h"
+
 #include <tiny_gltf.h>
 #include <nlohmann/json.hpp>
 
@@ -22,11 +24,38 @@ namespace {
 [[noreturn]] void fail(const std::string& msg) { throw GltfError(msg); }
 
 std::vector<unsigned char> readBytes(const std::filesystem::path& file) {
+    if (const std::string problem = io::inputFileProblem(file, 0xFFFFFFFFu); !problem.empty()) fail(problem);
     std::ifstream in(file, std::ios::binary);
     if (!in) fail("cannot open the file");
     std::vector<unsigned char> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
     if (in.bad()) fail("error while reading the file");
     return bytes;
+}
+
+// tinygltf's FileExists and ReadWholeFile, for the files a glTF names (its own FileExists
+// opens the file, which blocks on a FIFO).
+bool externalExists(const std::string& path, void*) {
+    std::error_code ec;
+    return std::filesystem::exists(path, ec);
+}
+
+bool readExternal(std::vector<unsigned char>* out, std::string* err, const std::string& path, void* files) {
+    if (const std::string problem = io::inputFileProblem(path, 0xFFFFFFFFu); !problem.empty()) {
+        *err = problem;
+        return false;
+    }
+    std::ifstream in(path, std::ios::binary);
+    if (!in) {
+        *err = "cannot open it";
+        return false;
+    }
+    out->assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+    if (in.bad()) {
+        *err = "error while reading it";
+        return false;
+    }
+    static_cast<std::vector<std::filesystem::path>*>(files)->push_back(path);
+    return true;
 }
 
 std::uint32_t u32At(const std::vector<unsigned char>& b, std::size_t at) {
@@ -40,7 +69,8 @@ bool isGlb(const std::vector<unsigned char>& bytes) {
 }
 
 // The JSON part of a .gltf or .glb, read before tinygltf so that a required extension we lack
-// is reported as such, whatever tinygltf would make of the data it cannot decode.
+// is reported as such, whatever tinygltf would make of the data it cannot decode, and values
+// tinygltf would replace by defaults are refused.
 std::string jsonText(const std::vector<unsigned char>& bytes) {
     if (!isGlb(bytes)) return std::string(bytes.begin(), bytes.end());
     if (bytes.size() < 20) fail("GLB file shorter than its header");
@@ -51,10 +81,83 @@ std::string jsonText(const std::vector<unsigned char>& bytes) {
     return std::string(bytes.begin() + 20, bytes.begin() + 20 + chunkLength);
 }
 
-void checkRequiredExtensions(const std::string& text) {
+// Values tinygltf would silently replace by defaults, checked on the raw JSON: the asset
+// version, negative offsets and counts, primitive modes, transform sizes.
+void checkValues(const nlohmann::json& j) {
+    using nlohmann::json;
+    auto at = [](const json& o, const char* key) -> const json* {
+        auto it = o.find(key);
+        return it == o.end() ? nullptr : &*it;
+    };
+    auto array = [&](const json& o, const char* key) -> const json& {
+        static const json empty = json::array();
+        const json* a = at(o, key);
+        if (a && !a->is_array()) fail(std::string(key) + " is not an array");
+        return a ? *a : empty;
+    };
+    auto integer = [&](const json& o, const char* key, const std::string& what, std::int64_t lo, std::int64_t hi) {
+        const json* v = at(o, key);
+        if (!v) return;
+        if (!v->is_number_integer() || v->get<std::int64_t>() < lo || v->get<std::int64_t>() > hi)
+            fail(what + "." + key + " must be an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
+    };
+    const json* asset = at(j, "asset");
+    const json* version = asset && asset->is_object() ? at(*asset, "version") : nullptr;
+    if (!version || !version->is_string() || version->get<std::string>().rfind("2.", 0) != 0)
+        fail("asset.version must be \"2.x\" (only glTF 2.0 is supported)");
+    const std::int64_t kMaxU32 = 0xFFFFFFFFll;
+    const json& accessors = array(j, "accessors");
+    for (std::size_t i = 0; i < accessors.size(); ++i) {
+        const std::string what = "accessors[" + std::to_string(i) + "]";
+        if (!accessors[i].is_object()) fail(what + " is not an object");
+        integer(accessors[i], "byteOffset", what, 0, kMaxU32);
+        integer(accessors[i], "count", what, 1, kMaxU32);
+        if (const json* sparse = at(accessors[i], "sparse"); sparse && sparse->is_object()) {
+            integer(*sparse, "count", what + ".sparse", 1, kMaxU32);
+            const json* count = at(accessors[i], "count");
+            const json* n = at(*sparse, "count");
+            if (count && n && n->is_number_integer() && count->is_number_integer() &&
+                n->get<std::int64_t>() > count->get<std::int64_t>())
+                fail(what + ".sparse.count exceeds the accessor's count");
+        }
+    }
+    const json& views = array(j, "bufferViews");
+    for (std::size_t i = 0; i < views.size(); ++i) {
+        const std::string what = "bufferViews[" + std::to_string(i) + "]";
+        if (!views[i].is_object()) fail(what + " is not an object");
+        integer(views[i], "byteOffset", what, 0, kMaxU32);
+        integer(views[i], "byteLength", what, 1, kMaxU32);
+        integer(views[i], "byteStride", what, 4, 252);
+    }
+    const json& meshes = array(j, "meshes");
+    for (std::size_t m = 0; m < meshes.size(); ++m) {
+        if (!meshes[m].is_object()) fail("meshes[" + std::to_string(m) + "] is not an object");
+        const json& prims = array(meshes[m], "primitives");
+        for (std::size_t p = 0; p < prims.size(); ++p)
+            if (prims[p].is_object())
+                integer(prims[p], "mode", "meshes[" + std::to_string(m) + "].primitives[" + std::to_string(p) + "]", 0, 6);
+    }
+    const json& nodes = array(j, "nodes");
+    for (std::size_t n = 0; n < nodes.size(); ++n) {
+        const std::string what = "nodes[" + std::to_string(n) + "]";
+        if (!nodes[n].is_object()) fail(what + " is not an object");
+        for (const auto& [key, size] : {std::pair<const char*, std::size_t>{"matrix", 16}, {"translation", 3},
+                                        {"rotation", 4}, {"scale", 3}}) {
+            const json* v = at(nodes[n], key);
+            if (!v) continue;
+            bool ok = v->is_array() && v->size() == size;
+            if (ok)
+                for (const json& x : *v) ok = ok && x.is_number() && std::isfinite(x.get<double>());
+            if (!ok) fail(what + "." + key + " must be " + std::to_string(size) + " finite numbers");
+        }
+    }
+}
+
+void checkJson(const std::string& text) {
     const nlohmann::json j = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
     if (j.is_discarded()) fail("not a glTF file (its JSON does not parse)");
     if (!j.is_object()) fail("not a glTF file (its JSON is not an object)");
+    checkValues(j);
     auto it = j.find("extensionsRequired");
     if (it == j.end()) return;
     if (!it->is_array()) fail("extensionsRequired is not an array");
@@ -75,6 +178,11 @@ bool skipImage(tinygltf::Image*, const int, std::string*, std::string*, int, int
 }
 
 std::string accessorName(int index) { return "accessor " + std::to_string(index); }
+
+constexpr std::size_t kMaxSparseOnlyElements = std::size_t(1) << 26;
+// Node instances (a node reached along several paths is instanced once per path): a small file
+// can list a child twice per level and ask for 2^40 of them.
+constexpr std::size_t kMaxNodeInstances = std::size_t(1) << 20;
 
 // The bytes of view `viewIndex` from `offset`, checked to hold `needed` bytes.
 const unsigned char* viewData(const tinygltf::Model& model, int viewIndex, std::size_t offset,
@@ -128,7 +236,8 @@ std::vector<T> readAccessor(const tinygltf::Model& model, int index, std::size_t
                             const std::function<T(const unsigned char*)>& decode) {
     const std::string what = accessorName(index);
     const tinygltf::Accessor& acc = model.accessors[std::size_t(index)];
-    std::vector<T> out(acc.count, T{});
+    // Every count is checked against the data before anything is allocated.
+    std::vector<T> out;
     if (acc.bufferView >= 0) {
         if (std::size_t(acc.bufferView) >= model.bufferViews.size())
             fail(what + ": bufferView " + std::to_string(acc.bufferView) + " does not exist");
@@ -138,10 +247,17 @@ std::vector<T> readAccessor(const tinygltf::Model& model, int index, std::size_t
         if (acc.count > 0) {
             const std::size_t needed = std::size_t(stride) * (acc.count - 1) + elementSize;
             const unsigned char* base = viewData(model, acc.bufferView, acc.byteOffset, needed, what);
+            out.resize(acc.count);
             for (std::size_t i = 0; i < acc.count; ++i) out[i] = decode(base + i * std::size_t(stride));
         }
     } else if (!acc.sparse.isSparse) {
         fail(what + ": no bufferView and not sparse (compressed data this loader cannot decode?)");
+    } else {
+        // Zeros with sparse substitutions: no data bounds the count, so a limit does.
+        if (acc.count > kMaxSparseOnlyElements)
+            fail(what + ": " + std::to_string(acc.count) + " elements with no bufferView (at most " +
+                 std::to_string(kMaxSparseOnlyElements) + ")");
+        out.assign(acc.count, T{});
     }
     if (acc.sparse.isSparse && acc.sparse.count > 0) {
         const auto n = std::size_t(acc.sparse.count);
@@ -276,10 +392,16 @@ void loadGltf(const std::filesystem::path& file, const glm::dmat4& objectToWorld
               GltfStats& stats) {
     const std::vector<unsigned char> bytes = readBytes(file);
     if (bytes.size() > 0xFFFFFFFFu) fail("file larger than 4 GiB");
-    checkRequiredExtensions(jsonText(bytes));
+    checkJson(jsonText(bytes));
 
     tinygltf::TinyGLTF loader;
     loader.SetImageLoader(&skipImage, nullptr);
+    // External buffers and images through a reader that refuses anything but a regular file (a
+    // FIFO would block the run) and records what it read. tinygltf reads images before handing
+    // them to skipImage; one it cannot read is only a warning.
+    tinygltf::FsCallbacks fs{&externalExists, &tinygltf::ExpandFilePath, &readExternal, &tinygltf::WriteWholeFile,
+                             &stats.files};
+    loader.SetFsCallbacks(fs);
     tinygltf::Model model;
     std::string err, warn;
     const std::string baseDir = file.parent_path().string();
@@ -306,11 +428,22 @@ void loadGltf(const std::filesystem::path& file, const glm::dmat4& objectToWorld
             if (!isChild[i]) roots.push_back(static_cast<int>(i));
     }
 
+    // Depth first, with an explicit stack (a chain of 10,000 nodes overflowed the call stack).
+    struct Frame {
+        int node;
+        glm::dmat4 world;
+        std::size_t nextChild;
+    };
     std::vector<char> onPath(model.nodes.size(), 0);
-    std::function<void(int, const glm::dmat4&)> visit = [&](int index, const glm::dmat4& parent) {
+    std::vector<Frame> stack;
+    std::size_t instances = 0;
+    auto enter = [&](int index, const glm::dmat4& parent) {
         if (index < 0 || std::size_t(index) >= model.nodes.size())
             fail("node " + std::to_string(index) + " does not exist");
         if (onPath[std::size_t(index)]) fail("node " + std::to_string(index) + " is its own ancestor");
+        if (++instances > kMaxNodeInstances)
+            fail("the node hierarchy instances more than " + std::to_string(kMaxNodeInstances) +
+                 " nodes (children listed repeatedly?)");
         onPath[std::size_t(index)] = 1;
         const tinygltf::Node& node = model.nodes[std::size_t(index)];
         const glm::dmat4 world = parent * localTransform(node);
@@ -322,10 +455,23 @@ void loadGltf(const std::filesystem::path& file, const glm::dmat4& objectToWorld
                 loadPrimitive(model, mesh.primitives[p], world,
                               "mesh " + std::to_string(node.mesh) + " primitive " + std::to_string(p), out, stats);
         }
-        for (int c : node.children) visit(c, world);
-        onPath[std::size_t(index)] = 0;
+        stack.push_back({index, world, 0});
     };
-    for (int r : roots) visit(r, objectToWorld);
+    for (int r : roots) {
+        enter(r, objectToWorld);
+        while (!stack.empty()) {
+            Frame& top = stack.back();
+            const std::vector<int>& children = model.nodes[std::size_t(top.node)].children;
+            if (top.nextChild < children.size()) {
+                const int child = children[top.nextChild++];
+                const glm::dmat4 world = top.world;  // enter() may reallocate the stack
+                enter(child, world);
+            } else {
+                onPath[std::size_t(top.node)] = 0;
+                stack.pop_back();
+            }
+        }
+    }
 }
 
 }  // namespace srbf::scene

@@ -22,6 +22,7 @@ public:
 struct GltfStats {
     std::size_t primitives = 0;          // triangle primitives read (one per node instance)
     std::size_t skippedPrimitives = 0;   // points and lines: not surfaces, skipped
+    std::vector<std::filesystem::path> files;  // the external files the glTF named and we read
 };
 
 // Extensions a file may list in extensionsRequired: they change nothing we read

@@ -3,6 +3,7 @@
 
 #include "scene/geometry.h"
 #include "scene/gltf.h"
+#include "io/files.h"
 
 #include <nlohmann/json.hpp>
 
@@ -10,6 +11,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <iterator>
 #include <limits>
@@ -27,11 +29,30 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 
 constexpr int kMaxImageSize = 16384;
+constexpr double kMaxCoordinate = 1e15;
 constexpr int kMaxSphereSubdivisions = 8;  // 1.3 M triangles
 constexpr int kDefaultSphereSubdivisions = 4;
 
+// At most `limit` characters of a string from the file for a message: control and non-ASCII
+// bytes escaped (a NUL no longer cuts the message), the rest elided with its length.
+std::string excerpt(const std::string& s, std::size_t limit = 64) {
+    std::string out;
+    for (std::size_t i = 0; i < s.size(); ++i) {
+        if (out.size() >= limit) return out + "... (" + std::to_string(s.size()) + " bytes)";
+        const unsigned char c = static_cast<unsigned char>(s[i]);
+        if (c >= 0x20 && c < 0x7f) {
+            out += char(c);
+        } else {
+            char hex[8];
+            std::snprintf(hex, sizeof(hex), "\\x%02x", c);
+            out += hex;
+        }
+    }
+    return out;
+}
+
 std::string keyPath(const std::string& parent, const std::string& key) {
-    return parent.empty() ? key : parent + "." + key;
+    return parent.empty() ? excerpt(key) : parent + "." + excerpt(key);
 }
 std::string indexPath(const std::string& parent, std::size_t i) {
     return parent + "[" + std::to_string(i) + "]";
@@ -60,13 +81,13 @@ public:
     bool start_object(std::size_t) override {
         value();
         frames_.push_back({false, {}, -1, {}});
-        return true;
+        return depthOk();
     }
     bool key(string_t& k) override {
         Frame& f = frames_.back();
         if (!f.keys.insert(k).second) {
             f.key = k;
-            error_ = path() + ": key \"" + k + "\" appears twice in the same object";
+            error_ = path() + ": key \"" + excerpt(k) + "\" appears twice in the same object";
             return false;
         }
         f.key = k;
@@ -79,7 +100,7 @@ public:
     bool start_array(std::size_t) override {
         value();
         frames_.push_back({true, {}, -1, {}});
-        return true;
+        return depthOk();
     }
     bool end_array() override {
         frames_.pop_back();
@@ -93,7 +114,8 @@ public:
         // The failing token starts the array's next element, not yet counted.
         if (!frames_.empty() && frames_.back().isArray) ++frames_.back().index;
         const std::string p = path();
-        error_ = (p.empty() ? std::string() : p + ": ") + "invalid JSON near line " + std::to_string(line) + ": " + what;
+        error_ = (p.empty() ? std::string() : p + ": ") + "invalid JSON near line " + std::to_string(line) + ": " +
+                 excerpt(what, 160);
         return false;
     }
 
@@ -109,6 +131,15 @@ private:
     bool value() {
         if (!frames_.empty() && frames_.back().isArray) ++frames_.back().index;
         return true;
+    }
+    // A scene is a few levels deep; a limit keeps the key paths short and the work linear
+    // (a megabyte of '[' once took minutes to report).
+    static constexpr std::size_t kMaxDepth = 32;
+    bool depthOk() {
+        if (frames_.size() <= kMaxDepth) return true;
+        frames_.pop_back();
+        error_ = path() + ": nested deeper than " + std::to_string(kMaxDepth) + " levels";
+        return false;
     }
     std::string path() const {
         std::string p;
@@ -130,6 +161,7 @@ private:
 class Loader {
 public:
     explicit Loader(const fs::path& file) : file_(file), dir_(file.parent_path()) {}
+    static constexpr std::uintmax_t kMaxSceneBytes = 64u << 20;  // a scene file is a few KB of JSON
 
     Scene load() {
         Scene scene;
@@ -142,6 +174,8 @@ public:
         envmaps(required(root, top, "envmaps"), "envmaps", scene);
         if (const json* m = optional(root, "materials")) materials(*m, "materials", scene);
         if (const json* o = optional(root, "objects")) objects(*o, "objects", scene);
+        scene.inputs.push_back(file_);
+        scene.inputs.insert(scene.inputs.end(), inputs_.begin(), inputs_.end());
         return scene;
     }
 
@@ -151,6 +185,7 @@ private:
     }
 
     json parse() const {
+        if (const std::string problem = io::inputFileProblem(file_, kMaxSceneBytes); !problem.empty()) fail("", problem);
         std::ifstream in(file_, std::ios::binary);
         if (!in) fail("", "cannot open the scene file");
         const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
@@ -237,10 +272,10 @@ private:
     fs::path file(const json& j, const std::string& path) const {
         const std::string s = string(j, path);
         if (s.empty()) fail(path, "empty file name");
+        if (s.find('\0') != std::string::npos) fail(path, "file name with a NUL character");
         const fs::path p = fs::path(s).is_absolute() ? fs::path(s) : (dir_ / s).lexically_normal();
-        std::error_code ec;
-        if (!fs::exists(p, ec)) fail(path, "file not found: " + p.string());
-        if (!fs::is_regular_file(p, ec)) fail(path, "not a regular file: " + p.string());
+        if (const std::string problem = io::inputFileProblem(p); !problem.empty()) fail(path, p.string() + ": " + problem);
+        inputs_.push_back(p);
         return p;
     }
 
@@ -259,6 +294,13 @@ private:
         }
         if (const json* w = optional(j, "width")) c.width = integer(*w, keyPath(path, "width"), 1, kMaxImageSize);
         if (const json* h = optional(j, "height")) c.height = integer(*h, keyPath(path, "height"), 1, kMaxImageSize);
+        // Ray origins and the differences the camera and the ray tests form must stay finite
+        // and meaningful in fp32.
+        for (const auto& [key, v] : {std::pair<const char*, glm::vec3>{"eye", c.eye}, {"target", c.target}})
+            for (int i = 0; i < 3; ++i)
+                if (std::abs(v[i]) > kMaxCoordinate)
+                    fail(indexPath(keyPath(path, key), std::size_t(i)),
+                         fmt(v[i]) + " is beyond the coordinates a camera may have (|x| <= 1e15)");
         const glm::dvec3 view = glm::dvec3(c.target) - glm::dvec3(c.eye);
         if (!(glm::length(view) > 0.0)) fail(keyPath(path, "target"), "equals camera.eye (no view direction)");
         const glm::dvec3 up(c.up);
@@ -325,7 +367,7 @@ private:
                 mat.type = Material::Type::Measured;
                 mat.file = file(required(m, p, "file"), keyPath(p, "file"));
             } else {
-                fail(tp, "unknown material type \"" + type + "\" (known: lambert, measured)");
+                fail(tp, "unknown material type \"" + excerpt(type) + "\" (known: lambert, measured)");
             }
             scene.materials.push_back(std::move(mat));
         }
@@ -417,7 +459,7 @@ private:
             if (mat == scene.materials.end()) {
                 std::string defined;
                 for (const Material& m : scene.materials) defined += (defined.empty() ? "" : ", ") + m.name;
-                fail(mp, "material \"" + matName + "\" is not defined (defined: " +
+                fail(mp, "material \"" + excerpt(matName) + "\" is not defined (defined: " +
                              (defined.empty() ? std::string("none") : defined) + ")");
             }
             const auto matIndex = static_cast<std::uint32_t>(mat - scene.materials.begin());
@@ -437,6 +479,7 @@ private:
                     fail(geoPath, f.string() + ": " + e.what());
                 }
                 scene.skippedPrimitives += stats.skippedPrimitives;
+                inputs_.insert(inputs_.end(), stats.files.begin(), stats.files.end());
                 if (geo.triangles.empty())
                     fail(geoPath, f.string() + ": no triangles in the file's scene (" +
                                       std::to_string(stats.skippedPrimitives) + " point/line primitives skipped)");
@@ -456,6 +499,7 @@ private:
 
     fs::path file_;
     fs::path dir_;
+    mutable std::vector<fs::path> inputs_;  // every file the scene names, as read (file())
 };
 
 }  // namespace

@@ -56,6 +56,7 @@ struct Scene {
     Mesh mesh;                          // every object and shape, flattened
     std::size_t degenerateTriangles = 0;  // dropped while loading
     std::size_t skippedPrimitives = 0;    // glTF points/lines primitives, not surfaces: skipped
+    std::vector<std::filesystem::path> inputs;  // every file read: the scene, maps, BRDFs, meshes, glTF buffers
 };
 
 Scene loadScene(const std::filesystem::path& file);
