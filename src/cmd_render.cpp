@@ -1,7 +1,12 @@
 // `srbf render SCENE.json --out OUT.exr`: renders a scene on the GPU to an EXR and a PNG preview.
+#include <algorithm>
+#include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <string>
+
+#include <unistd.h>
 
 #include "commands.h"
 #include "gpu/context.h"
@@ -13,12 +18,52 @@
 
 namespace srbf::cli {
 
+namespace {
+
+// SIGINT/SIGTERM during the passes: the first asks for the image so far (at the end of the
+// pass; the run then exits with 128 + the signal), a second ends the process at once (no
+// output).
+volatile std::sig_atomic_t stopRequested = 0;
+extern "C" void requestStop(int sig) {
+    if (stopRequested) {
+        std::signal(sig, SIG_DFL);
+        std::raise(sig);
+    }
+    stopRequested = sig;
+}
+
+// Progress on stderr: a live line on a terminal, otherwise a line every 10 s.
+class Progress {
+public:
+    explicit Progress(bool quiet) : quiet_(quiet), tty_(::isatty(2) != 0) {}
+    void update(std::uint32_t spp, std::uint32_t target, double wallMs, bool timeBudget, double budgetMs) {
+        if (quiet_ || wallMs - lastMs_ < (tty_ ? 250.0 : 10000.0)) return;
+        lastMs_ = wallMs;
+        const double done = timeBudget ? wallMs / budgetMs : double(spp) / double(target);
+        const double eta = done > 0.0 ? wallMs * (1.0 - done) / done / 1000.0 : 0.0;
+        std::fprintf(stderr, "%ssrbf: %u%s spp, %.1f s, ETA %.0f s%s", tty_ ? "\r" : "", spp,
+                     timeBudget ? "" : (" / " + std::to_string(target)).c_str(), wallMs / 1000.0, std::max(0.0, eta),
+                     tty_ ? "   " : "\n");
+        printed_ = true;
+    }
+    ~Progress() {
+        if (tty_ && printed_) std::fprintf(stderr, "\n");
+    }
+
+private:
+    bool quiet_, tty_, printed_ = false;
+    double lastMs_ = 0.0;
+};
+
+}  // namespace
+
 void addRender(CLI::App& app) {
     struct Args {
         RenderArgs common;
         std::string out, png;
         std::uint32_t spp = 64, sppPerPass = 4;
-        bool noPng = false;
+        double timeSeconds = 0.0;
+        bool noPng = false, quiet = false;
     };
     auto args = std::make_shared<Args>();
     CLI::App* cmd = app.add_subcommand("render", "Render a scene on the GPU to an EXR (and a PNG preview)");
@@ -30,6 +75,11 @@ void addRender(CLI::App& app) {
     cmd->add_option("--spp-per-pass", args->sppPerPass, "Samples per GPU dispatch")
         ->capture_default_str()
         ->check(CLI::Range(1u, 4096u));
+    cmd->add_option("--time", args->timeSeconds,
+                    "Stop at the first pass boundary after this many seconds of rendering (at most --spp); the spp "
+                    "reached is printed and stored in the EXR")
+        ->check(CLI::Range(1e-3, 1e7));
+    cmd->add_flag("--quiet,-q", args->quiet, "No progress on stderr");
     cmd->callback([args] {
         const RenderArgs& common = args->common;
         render::RenderOptions options = renderOptions(common);
@@ -49,10 +99,31 @@ void addRender(CLI::App& app) {
         gpu::Context context(gpu::ContextOptions{.validation = common.validate, .device = common.device});
         render::Renderer renderer(context, prepared);
         render::RenderStats stats;
-        const io::Image image = renderer.render(options, &stats);
-        std::printf("rendered %dx%d, %s, %u spp on %s: GPU %.1f ms, wall %.1f ms\n", image.width, image.height,
-                    common.aov == "none" ? common.method.c_str() : ("aov " + common.aov).c_str(),
-                    options.aov ? 1u : options.spp, context.info().name.c_str(), stats.gpuMs, stats.wallMs);
+        Progress progress(args->quiet);
+        const double budgetMs = args->timeSeconds * 1000.0;
+        stopRequested = 0;
+        auto oldInt = std::signal(SIGINT, requestStop), oldTerm = std::signal(SIGTERM, requestStop);
+        io::Image image = renderer.render(options, &stats, [&](std::uint32_t spp, double wallMs) {
+            progress.update(spp, options.spp, wallMs, budgetMs > 0.0, budgetMs);
+            return !stopRequested && !(budgetMs > 0.0 && wallMs >= budgetMs);
+        });
+        std::signal(SIGINT, oldInt);
+        std::signal(SIGTERM, oldTerm);
+        const bool partial = stats.spp < (options.aov ? 1u : options.spp);
+        const std::string what = common.aov == "none" ? common.method : "aov " + common.aov;
+        std::printf("rendered %dx%d, %s, %u spp%s on %s: GPU %.1f ms, wall %.1f ms\n", image.width, image.height,
+                    what.c_str(), stats.spp, partial ? (" of " + std::to_string(options.spp)).c_str() : "",
+                    context.info().name.c_str(), stats.gpuMs, stats.wallMs);
+        if (stopRequested) std::fprintf(stderr, "srbf: interrupted: writing the %u spp rendered so far\n", stats.spp);
+        image.metadata = {{"srbf:scene", common.scene},
+                          {"srbf:method", what},
+                          {"srbf:sampler", common.sampler},
+                          {"srbf:seed", std::to_string(options.seed)},
+                          {"srbf:spp", std::to_string(stats.spp)},
+                          {"srbf:spp_requested", std::to_string(options.aov ? 1u : options.spp)},
+                          {"srbf:partial", partial ? "yes" : "no"},
+                          {"srbf:device", context.info().name},
+                          {"srbf:gpu_ms", std::to_string(stats.gpuMs)}};
         if (stats.droppedSamples > 0)
             std::fprintf(stderr, "srbf: warning: %llu non-finite samples were replaced by 0\n",
                          static_cast<unsigned long long>(stats.droppedSamples));
@@ -66,6 +137,10 @@ void addRender(CLI::App& app) {
         if (!args->noPng) files.emplace_back(png, [&](const std::filesystem::path& tmp) { io::writePngPreview(tmp, image); });
         io::writeFilesTogether(files);
         for (const auto& f : files) std::printf("wrote %s\n", f.first.string().c_str());
+        if (stopRequested) {
+            std::fflush(stdout);
+            std::exit(128 + int(stopRequested));
+        }
     });
 }
 

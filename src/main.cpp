@@ -6,6 +6,8 @@
 #include "commands.h"
 
 int main(int argc, char** argv) {
+    // Line by line even into a file or pipe, so that a log shows a long run's progress.
+    std::setvbuf(stdout, nullptr, _IOLBF, 0);
     CLI::App app{"srbf: importance sampling of products of HDR environment maps and measured BRDFs "
                  "with spherical radial basis functions (Tsai et al. 2008)"};
     app.require_subcommand(1);

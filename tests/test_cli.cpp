@@ -2,6 +2,7 @@
 // numbers against metrics computed here.
 #include <gtest/gtest.h>
 
+#include <fcntl.h>
 #include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -412,6 +413,58 @@ TEST(Cli, FitCacheEntriesAreCheckedAndRefittedWhenWrong) {
     r = render(a, dir / "file" / "cache");
     EXPECT_EQ(r.rc, 0) << r.err;
     EXPECT_NE(r.err.find("cannot write the fit cache"), std::string::npos) << r.err;
+}
+
+// The value of metadata `key` in an image srbf wrote ("" if absent).
+std::string meta(const Image& img, const std::string& key) {
+    for (const auto& [k, v] : img.metadata)
+        if (k == key) return v;
+    return "";
+}
+
+TEST(Cli, TimeBudgetAndInterruptionWriteWhatWasRenderedMarkedPartial) {
+    const fs::path dir = scratch();
+    const fs::path scene = writeScene(dir);
+    const std::string huge = std::to_string(1u << 20);
+    // --time: stops at a pass boundary, exit 0, the spp reached stored.
+    Result r = runSrbf({"render", scene.string(), "--spp", huge, "--time", "0.5", "--out", (dir / "t.exr").string()}, dir);
+    ASSERT_EQ(r.rc, 0) << r.err;
+    Image img = srbf::io::readImage(dir / "t.exr");
+    const long spp = std::stol(meta(img, "srbf:spp"));
+    EXPECT_GE(spp, 4);
+    EXPECT_LT(spp, 1l << 20);
+    EXPECT_EQ(meta(img, "srbf:partial"), "yes");
+    EXPECT_EQ(meta(img, "srbf:spp_requested"), huge);
+    EXPECT_EQ(meta(img, "srbf:method"), "mis");
+    EXPECT_EQ(meta(img, "srbf:sampler"), "sobol");
+    EXPECT_NE(r.out.find(std::to_string(spp) + " spp of " + huge), std::string::npos) << r.out;
+    // SIGINT while rendering: the image so far, exit 130; a complete render is not partial.
+    const fs::path out = dir / "i.exr", log = dir / "i.log";
+    const pid_t child = fork();
+    ASSERT_GE(child, 0);
+    if (child == 0) {
+        const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+        ::dup2(fd, 1);
+        ::dup2(fd, 2);
+        ::execl(SRBF_EXE, SRBF_EXE, "render", scene.c_str(), "--spp", huge.c_str(), "--out", out.c_str(), nullptr);
+        _exit(127);
+    }
+    for (int i = 0; i < 600 && readText(log).find("scene ") == std::string::npos; ++i) ::usleep(100000);
+    ::sleep(3);  // pipelines built, passes running
+    ::kill(child, SIGINT);
+    int status = 0;
+    ASSERT_EQ(waitpid(child, &status, 0), child);
+    EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 130) << status << "\n" << readText(log);
+    img = srbf::io::readImage(out);
+    EXPECT_EQ(meta(img, "srbf:partial"), "yes");
+    EXPECT_GE(std::stol(meta(img, "srbf:spp")), 4);
+    EXPECT_TRUE(fs::exists(dir / "i.png"));
+    EXPECT_NE(readText(log).find("interrupted"), std::string::npos) << readText(log);
+    r = runSrbf({"render", scene.string(), "--spp", "8", "--out", (dir / "c.exr").string()}, dir);
+    ASSERT_EQ(r.rc, 0) << r.err;
+    img = srbf::io::readImage(dir / "c.exr");
+    EXPECT_EQ(meta(img, "srbf:partial"), "no");
+    EXPECT_EQ(meta(img, "srbf:spp"), "8");
 }
 
 TEST(Cli, FifosAreRefusedNotWaitedOn) {

@@ -530,6 +530,7 @@ TEST(WriteExr, FloatRoundTripIsExact) {
     img.texel(0, 0)[0] = 1e-40f;  // a denormal
     img.texel(1, 0)[1] = 3.0e38f;
     img.texel(2, 0)[2] = std::numeric_limits<float>::quiet_NaN();
+    img.metadata = {{"srbf:spp", "64"}, {"srbf:method", "srbf (ris)"}};
     const fs::path p = scratch() / "out.exr";
     srbf::io::writeExr(p, img);
 
@@ -544,6 +545,11 @@ TEST(WriteExr, FloatRoundTripIsExact) {
     ASSERT_EQ(back.width, w);
     ASSERT_EQ(back.height, h);
     ASSERT_EQ(std::memcmp(back.rgb.data(), img.rgb.data(), img.rgb.size() * sizeof(float)), 0);
+    auto sorted = [](auto m) {
+        std::sort(m.begin(), m.end());
+        return m;
+    };
+    EXPECT_EQ(sorted(back.metadata), sorted(img.metadata));
     EXPECT_EQ(std::distance(fs::directory_iterator(p.parent_path()), fs::directory_iterator()), 1);
 }
 

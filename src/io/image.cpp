@@ -17,6 +17,7 @@
 #include <ImfInputFile.h>
 #include <ImfOutputFile.h>
 #include <ImfPixelType.h>
+#include <ImfStringAttribute.h>
 #include <ImfVersion.h>
 
 #include <stb_image.h>
@@ -107,6 +108,10 @@ Image readExr(const std::filesystem::path& path) {
         if (grey) {
             for (std::size_t i = 0; i < image.rgb.size(); i += 3) image.rgb[i + 1] = image.rgb[i + 2] = image.rgb[i];
         }
+        for (auto it = header.begin(); it != header.end(); ++it)
+            if (const auto* s = dynamic_cast<const Imf::StringAttribute*>(&it.attribute());
+                s && std::string(it.name()).rfind("srbf:", 0) == 0)
+                image.metadata.emplace_back(it.name(), s->value());
         return image;
     } catch (const ImageError&) {
         throw;
@@ -269,6 +274,7 @@ void writeExr(const std::filesystem::path& path, const Image& image) {
             Imf::Header header(image.width, image.height);
             header.compression() = Imf::ZIP_COMPRESSION;
             for (const char* c : {"R", "G", "B"}) header.channels().insert(c, Imf::Channel(Imf::FLOAT));
+            for (const auto& [name, value] : image.metadata) header.insert(name, Imf::StringAttribute(value));
             Imf::OutputFile file(tmp.c_str(), header);
             Imf::FrameBuffer fb;
             const std::size_t xs = 3 * sizeof(float), ys = xs * std::size_t(image.width);

@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace srbf::io {
@@ -20,6 +21,9 @@ struct Image {
     int width = 0;
     int height = 0;
     std::vector<float> rgb;
+    // EXR string attributes named "srbf:..." (what made the image: spp, method, seed, ...),
+    // written by writeExr and read back by readImage.
+    std::vector<std::pair<std::string, std::string>> metadata;
 
     Image() = default;
     Image(int w, int h) : width(w), height(h), rgb(std::size_t(w) * std::size_t(h) * 3, 0.0f) {}
@@ -51,7 +55,8 @@ enum class TexelPolicy { Raw, Radiance };
 Image readImage(const std::filesystem::path& path, TexelPolicy policy = TexelPolicy::Radiance,
                 TexelReport* report = nullptr);
 
-// Float RGB EXR (ZIP compression), written to a temporary name and renamed.
+// Float RGB EXR (ZIP compression) with the image's metadata, written to a temporary name and
+// renamed.
 void writeExr(const std::filesystem::path& path, const Image& image);
 
 // 8-bit sRGB PNG preview: scaled by 2^exposure, clamped, sRGB-encoded. NaN/Inf show as magenta.

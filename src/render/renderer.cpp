@@ -163,7 +163,7 @@ double Renderer::renderPass(gpu::Buffer& accum, const RenderOptions& options, st
     }
 }
 
-io::Image Renderer::render(const RenderOptions& options, RenderStats* stats) {
+io::Image Renderer::render(const RenderOptions& options, RenderStats* stats, const PassCallback& afterPass) {
     const scene::Camera& cam = scene_.camera;
     if (options.spp == 0) throw std::invalid_argument("--spp must be at least 1");
 
@@ -181,6 +181,9 @@ io::Image Renderer::render(const RenderOptions& options, RenderStats* stats) {
         const std::uint32_t n = budget ? perPass : std::min(perPass, target - total);
         s.gpuMs += renderPass(accum, options, total, n);
         total += n;
+        if (afterPass &&
+            !afterPass(total, std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count()))
+            break;
     }
     s.spp = total;
     s.resumedDispatches = resumedDispatches_ - resumedBefore;

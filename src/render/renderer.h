@@ -1,6 +1,7 @@
 #pragma once
 // The GPU renderer: uploads a prepared scene once, then renders progressive passes.
 #include <cstdint>
+#include <functional>
 #include <string>
 
 #include "gpu/buffer.h"
@@ -33,7 +34,11 @@ class Renderer {
 public:
     Renderer(gpu::Context& context, const PreparedScene& scene);
 
-    io::Image render(const RenderOptions& options, RenderStats* stats = nullptr);
+    // Renders options.spp samples per pixel in passes (or passes until options.gpuBudgetMs).
+    // afterPass, if given, is called after every pass with the samples per pixel so far and the
+    // wall time; returning false stops there, and the image holds the samples rendered.
+    using PassCallback = std::function<bool(std::uint32_t spp, double wallMs)>;
+    io::Image render(const RenderOptions& options, RenderStats* stats = nullptr, const PassCallback& afterPass = {});
 
     // Progressive rendering for callers that show the passes as they come (the preview);
     // render() is these two and a readback. createAccumulation: a zeroed buffer of one vec4 per

@@ -1,0 +1,114 @@
+#!/usr/bin/python3
+"""Figures from `srbf bench methods --csv` files, redrawn without re-rendering.
+
+Usage: /usr/bin/python3 tools/plot_study.py OUT_DIR RUNS.csv [RUNS.csv ...]
+
+Per scene in the CSV files, OUT_DIR/<scene>.png (and .pdf) holds:
+  - relMSE against spp (log-log; the mean over seeds, the band their min..max),
+  - relMSE against GPU time (log-log; the same runs),
+  - equal-time efficiency (1 / (relMSE x GPU ms)) relative to the best baseline method (the
+    mis variants), one bar per method.
+relMSE is the column with the reference's own noise subtracted. Needs matplotlib from
+Debian (apt-get install python3-matplotlib).
+"""
+import collections
+import csv
+import math
+import os
+import sys
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+BASELINES = ("mis", "mis-balance", "mis+comp")
+
+
+def is_baseline(method):
+    return method.split("@")[0] in BASELINES
+
+
+def load(paths):
+    scenes = collections.OrderedDict()
+    for path in paths:
+        with open(path, newline="") as f:
+            for row in csv.DictReader(f):
+                scenes.setdefault(row["scene"], []).append(row)
+    return scenes
+
+
+def mean(values):
+    return sum(values) / len(values)
+
+
+def plot_scene(scene, rows, out_dir):
+    methods = list(collections.OrderedDict.fromkeys(r["method"] for r in rows))
+    by = collections.defaultdict(list)
+    for r in rows:
+        by[(r["method"], r["mode"], float(r["spp"]) if r["mode"] == "spp" else 0.0)].append(r)
+    fig, (a_spp, a_time, a_eff) = plt.subplots(1, 3, figsize=(16, 5))
+    for m in methods:
+        levels = sorted(s for (mm, mode, s) in by if mm == m and mode == "spp")
+        if not levels:
+            continue
+        err = [[float(r["relmse_minus_ref_noise"]) for r in by[(m, "spp", s)]] for s in levels]
+        ms = [mean([float(r["gpu_ms"]) for r in by[(m, "spp", s)]]) for s in levels]
+        mid = [mean(e) for e in err]
+        style = "--" if is_baseline(m) else "-"
+        line, = a_spp.loglog(levels, mid, style, marker="o", label=m)
+        a_spp.fill_between(levels, [min(e) for e in err], [max(e) for e in err], color=line.get_color(), alpha=0.15)
+        a_time.loglog(ms, mid, style, marker="o", color=line.get_color(), label=m)
+    a_spp.set_xlabel("samples per pixel")
+    a_spp.set_ylabel("relMSE (reference noise subtracted)")
+    a_time.set_xlabel("GPU ms")
+    a_time.set_ylabel("relMSE")
+    for a in (a_spp, a_time):
+        a.grid(True, which="both", alpha=0.3)
+    a_spp.legend(fontsize=7)
+
+    # Equal time: efficiency of each method relative to the best baseline.
+    eff = {}
+    for m in methods:
+        runs = by.get((m, "time", 0.0))
+        if runs:
+            eff[m] = 1.0 / (mean([float(r["relmse_minus_ref_noise"]) for r in runs]) *
+                            mean([float(r["gpu_ms"]) for r in runs]))
+    base = max((e for m, e in eff.items() if is_baseline(m)), default=None)
+    if base:
+        names = [m for m in methods if m in eff]
+        a_eff.barh(names, [eff[m] / base for m in names],
+                   color=["grey" if is_baseline(m) else "tab:blue" for m in names])
+        a_eff.axvline(1.0, color="k", lw=0.8)
+        a_eff.set_xscale("log")
+        a_eff.set_xlabel("equal-time efficiency / best baseline")
+        a_eff.invert_yaxis()
+    else:
+        a_eff.set_axis_off()
+    r0 = rows[0]
+    fig.suptitle(f"{scene} ({r0['width']}x{r0['height']})")
+    fig.tight_layout()
+    stem = os.path.join(out_dir, os.path.splitext(os.path.basename(scene))[0])
+    for ext in ("png", "pdf"):
+        fig.savefig(f"{stem}.{ext}", dpi=120)
+    plt.close(fig)
+    return stem + ".png"
+
+
+def main(argv):
+    if len(argv) < 3:
+        sys.stderr.write(__doc__)
+        return 2
+    out_dir, paths = argv[1], argv[2:]
+    os.makedirs(out_dir, exist_ok=True)
+    for scene, rows in load(paths).items():
+        bad = [r for r in rows if not math.isfinite(float(r["relmse_minus_ref_noise"]))]
+        if bad:
+            sys.stderr.write(f"plot_study: {scene}: {len(bad)} runs with a non-finite relMSE skipped\n")
+            rows = [r for r in rows if r not in bad]
+        print("wrote", plot_scene(scene, rows, out_dir))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))
