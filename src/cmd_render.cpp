@@ -1,5 +1,6 @@
 // `srbf render SCENE.json --out OUT.exr`: renders a scene on the GPU to an EXR and a PNG preview.
 #include <algorithm>
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
@@ -63,6 +64,7 @@ void addRender(CLI::App& app) {
         std::string out, png;
         std::uint32_t spp = 64, sppPerPass = 4;
         double timeSeconds = 0.0;
+        float exposure = 0.0f;
         bool noPng = false, quiet = false;
     };
     auto args = std::make_shared<Args>();
@@ -71,6 +73,9 @@ void addRender(CLI::App& app) {
     cmd->add_option("--out,-o", args->out, "Output EXR (float RGB)")->required();
     cmd->add_option("--png", args->png, "PNG preview path (default: OUT with .png)");
     cmd->add_flag("--no-png", args->noPng, "Do not write the PNG preview");
+    cmd->add_option("--exposure", args->exposure, "PNG preview: scale in stops (2^EV); the EXR is not scaled")
+        ->capture_default_str()
+        ->check(CLI::Range(-64.0f, 64.0f));
     cmd->add_option("--spp", args->spp, "Samples per pixel")->capture_default_str()->check(CLI::Range(1u, 1u << 20));
     cmd->add_option("--spp-per-pass", args->sppPerPass, "Samples per GPU dispatch")
         ->capture_default_str()
@@ -134,7 +139,11 @@ void addRender(CLI::App& app) {
         // The EXR and its PNG as one unit: both or neither.
         std::vector<std::pair<std::filesystem::path, io::Writer>> files = {
             {out, [&](const std::filesystem::path& tmp) { io::writeExr(tmp, image); }}};
-        if (!args->noPng) files.emplace_back(png, [&](const std::filesystem::path& tmp) { io::writePngPreview(tmp, image); });
+        if (!args->noPng)
+            files.emplace_back(png, [&](const std::filesystem::path& tmp) {
+                if (options.aov == kAovNone) io::writePngPreview(tmp, image, args->exposure);
+                else io::writePngPreview(tmp, render::aovPreview(image, options.aov));
+            });
         io::writeFilesTogether(files);
         for (const auto& f : files) std::printf("wrote %s\n", f.first.string().c_str());
         if (stopRequested) {

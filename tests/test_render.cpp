@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <set>
 
 #include "io/brdf.h"
 #include "io/image.h"
@@ -268,6 +269,21 @@ TEST_F(RenderTest, AovsDescribeTheGeometry) {
     EXPECT_NEAR(depth.texel(16, 16)[0], 3.0f, 2e-3f);  // the tessellated sphere is within 1e-3 of the true one
     // The corner misses.
     EXPECT_EQ(depth.texel(0, 0)[0], 0.0f);
+    // Their previews (once all white, negatives clipped): every value in [0, 1], misses black,
+    // the nearest point brightest, a normal's sign visible, primitives told apart.
+    const io::Image prim = renderer.render({.aov = kAovPrimitive});
+    const io::Image pn = render::aovPreview(normal, kAovNormal), pd = render::aovPreview(depth, kAovDepth),
+                    pp = render::aovPreview(prim, kAovPrimitive);
+    for (const io::Image* p : {&pn, &pd, &pp})
+        for (float v : p->rgb) ASSERT_TRUE(v >= 0.0f && v <= 1.0f) << v;
+    EXPECT_NEAR(pn.texel(16, 16)[2], 1.0f, 1e-3f);
+    EXPECT_LT(pn.texel(8, 16)[0], 0.4f);  // left of centre the normal points to -x
+    EXPECT_EQ(pd.texel(0, 0)[0], 0.0f);
+    EXPECT_EQ(pp.texel(0, 0)[0], 0.0f);
+    EXPECT_GT(pd.texel(16, 16)[0], pd.texel(16, 8)[0]);  // nearer is brighter
+    std::set<std::vector<float>> colours;
+    for (int x = 8; x < 25; ++x) colours.insert(std::vector<float>(pp.texel(x, 16), pp.texel(x, 16) + 3));
+    EXPECT_GT(colours.size(), 3u);
 }
 
 TEST_F(RenderTest, BundledSceneNormalsMatchTheCommittedReference) {

@@ -74,6 +74,28 @@ std::uint32_t aovFromName(const std::string& name) {
     throw std::invalid_argument("--aov " + name + ": unknown AOV (known: normal, depth, primitive)");
 }
 
+io::Image aovPreview(const io::Image& aov, std::uint32_t kind) {
+    io::Image out(aov.width, aov.height);
+    float maxDepth = 0.0f;
+    for (float v : aov.rgb)
+        if (std::isfinite(v)) maxDepth = std::max(maxDepth, v);
+    for (std::size_t i = 0; i < aov.rgb.size(); i += 3) {
+        const float v = aov.rgb[i];
+        for (int c = 0; c < 3; ++c) {
+            float& o = out.rgb[i + c];
+            if (kind == kAovNormal) {
+                o = 0.5f * aov.rgb[i + c] + 0.5f;
+            } else if (kind == kAovDepth) {
+                o = maxDepth > 0.0f && v > 0.0f ? 1.0f - 0.9f * v / maxDepth : 0.0f;
+            } else {
+                const std::uint32_t h = v < 0.0f ? 0u : (std::uint32_t(v) + 1u) * 2654435761u;
+                o = v < 0.0f ? 0.0f : 0.2f + 0.8f * float((h >> (8 * c + 8)) & 255u) / 255.0f;
+            }
+        }
+    }
+    return out;
+}
+
 Renderer::Renderer(gpu::Context& context, const PreparedScene& scene)
     : context_(context),
       scene_(scene),

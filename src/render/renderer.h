@@ -27,6 +27,10 @@ std::uint32_t samplerFromName(const std::string& name);
 std::uint32_t aovFromName(const std::string& name);
 std::uint32_t heuristicFromName(const std::string& name);
 
+// What the PNG of an AOV image shows: normals as 0.5 n + 0.5, depth scaled to its largest
+// finite value (misses black), primitives as a colour per index (misses black).
+io::Image aovPreview(const io::Image& aov, std::uint32_t kind);
+
 // Whether rendering with these options needs the fitted SRBF lobes (setSrbfLobes).
 bool needsSrbfLobes(const RenderOptions& options);
 
