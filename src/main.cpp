@@ -1,6 +1,7 @@
 // srbf: fit SRBF lobes, render with SRBF product importance sampling, compare images.
 #include <cstdio>
 #include <exception>
+#include <new>
 #include <string>
 
 #include "commands.h"
@@ -35,6 +36,10 @@ int main(int argc, char** argv) {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
         return app.exit(e);
+    } catch (const std::bad_alloc&) {
+        std::fprintf(stderr, "srbf: error: out of memory (the scene, the image size or the sample counts need more "
+                             "than this machine has)\n");
+        return 1;
     } catch (const std::exception& e) {
         std::fprintf(stderr, "srbf: error: %s\n", e.what());
         return 1;
