@@ -5,7 +5,10 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <iterator>
+#include <sstream>
 #include <string>
+#include <vector>
 
 #include <unistd.h>
 
@@ -56,12 +59,35 @@ private:
     double lastMs_ = 0.0;
 };
 
+// Everything a render's samples depend on, as recorded in its EXR (srbf:settings): a resumed
+// render must match it exactly to continue the same sample sequence.
+std::string settingsKey(const RenderArgs& a, const render::RenderOptions& o, const scene::Camera& cam) {
+    std::ostringstream s;
+    s.precision(9);
+    s << "scene=" << a.scene << " size=" << cam.width << "x" << cam.height << " method=" << a.method
+      << " sampler=" << a.sampler << " seed=" << o.seed << " spp_per_pass=" << o.sppPerPass << " heuristic=" << a.heuristic
+      << " mis_compensation=" << o.misCompensation << " keep=" << o.keepProducts << " srbf_technique=" << a.srbfTechnique
+      << " srbf_env_share=" << o.srbfEnvShare << " srbf_min_sharpness=" << o.srbfMinBrdfSharpness
+      << " candidates=" << o.risCandidates << " ris_target=" << a.risTarget << " ris_picks=" << o.risPicks
+      << " srbf_picks=" << o.srbfPicks << " srbf_target=" << a.srbfTarget << " srbf_proposal=" << a.srbfProposal
+      << " srbf_compensation=" << o.srbfCompensation << " srbf_broad=" << a.srbfBroad
+      << " oracle_candidates=" << o.oracleCandidates << " env_lobes=" << a.fit.envLobes
+      << " env_max_error=" << a.fit.envMaxError << " brdf_lobes=" << a.fit.brdfLobes << " brdf_bins=" << a.fit.brdfBins;
+    return s.str();
+}
+
+std::string metadataValue(const io::Image& img, const std::string& key) {
+    for (const auto& [k, v] : img.metadata)
+        if (k == key) return v;
+    return "";
+}
+
 }  // namespace
 
 void addRender(CLI::App& app) {
     struct Args {
         RenderArgs common;
-        std::string out, png;
+        std::string out, png, resume;
         std::uint32_t spp = 64, sppPerPass = 4;
         double timeSeconds = 0.0;
         float exposure = 0.0f;
@@ -85,6 +111,9 @@ void addRender(CLI::App& app) {
                     "reached is printed and stored in the EXR")
         ->check(CLI::Range(1e-3, 1e7));
     cmd->add_flag("--quiet,-q", args->quiet, "No progress on stderr");
+    cmd->add_option("--resume", args->resume,
+                    "Continue an EXR this command wrote (stopped early, or with fewer samples) to --spp, with the same "
+                    "settings: bit-identical to an uninterrupted render on the same device; --out may be the same file");
     cmd->callback([args] {
         const RenderArgs& common = args->common;
         render::RenderOptions options = renderOptions(common);
@@ -99,10 +128,35 @@ void addRender(CLI::App& app) {
         const render::PreparedScene prepared = loadPreparedScene(common, options, [&](const scene::Scene& scene) {
             std::vector<std::pair<std::string, std::filesystem::path>> outputs = {{"--out", out}};
             if (!args->noPng) outputs.emplace_back("--png", png);
-            io::checkOutputs(outputs, scene.inputs);
+            io::checkOutputs(outputs, scene.inputs);  // the image to resume may be replaced: it is read first
         });
         gpu::Context context(gpu::ContextOptions{.validation = common.validate, .device = common.device});
         render::Renderer renderer(context, prepared);
+        const std::string settings = settingsKey(common, options, prepared.camera);
+        io::Image resumeFrom;
+        std::uint32_t resumeSpp = 0;
+        if (!args->resume.empty()) {
+            if (options.aov != kAovNone) throw std::runtime_error("--resume: an AOV has nothing to resume");
+            resumeFrom = io::readImage(args->resume, io::TexelPolicy::Raw);
+            const std::string recorded = metadataValue(resumeFrom, "srbf:settings");
+            if (resumeFrom.sums.empty() || recorded.empty())
+                throw std::runtime_error("--resume " + args->resume + ": not an image srbf render wrote (no accumulation)");
+            if (recorded != settings) {
+                // Name the settings that differ: key=value tokens of one that the other lacks.
+                std::istringstream was(recorded), now(settings);
+                std::vector<std::string> a{std::istream_iterator<std::string>(was), {}}, b{std::istream_iterator<std::string>(now), {}};
+                std::string diff;
+                for (std::size_t i = 0; i < std::max(a.size(), b.size()); ++i)
+                    if (i >= a.size() || i >= b.size() || a[i] != b[i])
+                        diff += (diff.empty() ? "" : ", ") + (i < a.size() ? a[i] : "-") + " (now " +
+                                (i < b.size() ? b[i] : "-") + ")";
+                throw std::runtime_error("--resume " + args->resume + ": rendered with other settings: " + diff);
+            }
+            resumeSpp = std::uint32_t(std::stoul(metadataValue(resumeFrom, "srbf:spp")));
+            if (resumeSpp >= options.spp)
+                throw std::runtime_error("--resume " + args->resume + ": already holds " + std::to_string(resumeSpp) +
+                                         " spp; ask for more with --spp");
+        }
         render::RenderStats stats;
         Progress progress(args->quiet);
         const double budgetMs = args->timeSeconds * 1000.0;
@@ -111,7 +165,7 @@ void addRender(CLI::App& app) {
         io::Image image = renderer.render(options, &stats, [&](std::uint32_t spp, double wallMs) {
             progress.update(spp, options.spp, wallMs, budgetMs > 0.0, budgetMs);
             return !stopRequested && !(budgetMs > 0.0 && wallMs >= budgetMs);
-        });
+        }, args->resume.empty() ? nullptr : &resumeFrom, resumeSpp);
         std::signal(SIGINT, oldInt);
         std::signal(SIGTERM, oldTerm);
         const bool partial = stats.spp < (options.aov ? 1u : options.spp);
@@ -127,6 +181,7 @@ void addRender(CLI::App& app) {
                           {"srbf:spp", std::to_string(stats.spp)},
                           {"srbf:spp_requested", std::to_string(options.aov ? 1u : options.spp)},
                           {"srbf:partial", partial ? "yes" : "no"},
+                          {"srbf:settings", settings},
                           {"srbf:device", context.info().name},
                           {"srbf:gpu_ms", std::to_string(stats.gpuMs)}};
         if (stats.droppedSamples > 0)

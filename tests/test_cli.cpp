@@ -467,6 +467,35 @@ TEST(Cli, TimeBudgetAndInterruptionWriteWhatWasRenderedMarkedPartial) {
     EXPECT_EQ(meta(img, "srbf:spp"), "8");
 }
 
+TEST(Cli, ResumedRenderIsBitIdenticalToAnUninterruptedOne) {
+    const fs::path dir = scratch();
+    const fs::path scene = writeScene(dir);
+    Result r = runSrbf({"render", scene.string(), "--spp", "32", "--out", (dir / "full.exr").string()}, dir);
+    ASSERT_EQ(r.rc, 0) << r.err;
+    // Stopped after its first pass (4 spp), then continued into the same file.
+    const fs::path part = dir / "part.exr";
+    r = runSrbf({"render", scene.string(), "--spp", "32", "--time", "0.001", "--out", part.string()}, dir);
+    ASSERT_EQ(r.rc, 0) << r.err;
+    EXPECT_EQ(meta(srbf::io::readImage(part), "srbf:spp"), "4");
+    r = runSrbf({"render", scene.string(), "--spp", "32", "--resume", part.string(), "--out", part.string()}, dir);
+    ASSERT_EQ(r.rc, 0) << r.err;
+    const Image full = srbf::io::readImage(dir / "full.exr"), resumed = srbf::io::readImage(part);
+    EXPECT_EQ(meta(resumed, "srbf:spp"), "32");
+    EXPECT_EQ(meta(resumed, "srbf:partial"), "no");
+    ASSERT_EQ(full.rgb.size(), resumed.rgb.size());
+    EXPECT_EQ(std::memcmp(full.rgb.data(), resumed.rgb.data(), full.rgb.size() * sizeof(float)), 0);
+    // Other settings, or nothing to add: refused, naming what differs.
+    r = runSrbf({"render", scene.string(), "--spp", "64", "--seed", "5", "--resume", part.string(), "--out",
+                 (dir / "x.exr").string()},
+                dir);
+    EXPECT_NE(r.rc, 0);
+    EXPECT_NE(r.err.find("seed=0 (now seed=5)"), std::string::npos) << r.err;
+    r = runSrbf({"render", scene.string(), "--spp", "32", "--resume", part.string(), "--out", (dir / "x.exr").string()}, dir);
+    EXPECT_NE(r.rc, 0);
+    EXPECT_NE(r.err.find("already holds 32 spp"), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(dir / "x.exr"));
+}
+
 TEST(Cli, FifosAreRefusedNotWaitedOn) {
     const fs::path dir = scratch();
     const fs::path fifo = dir / "fifo";

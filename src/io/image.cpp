@@ -103,6 +103,15 @@ Image readExr(const std::filesystem::path& path) {
         } else {
             fb.insert("Y", Imf::Slice::Make(Imf::FLOAT, image.rgb.data(), dw, xs, ys));
         }
+        const bool hasSums = channels.findChannel("srbf.sum.R") && channels.findChannel("srbf.sum.G") &&
+                             channels.findChannel("srbf.sum.B") && channels.findChannel("srbf.sum.dropped");
+        if (hasSums) {
+            image.sums.assign(std::size_t(w) * std::size_t(h) * 4, 0.0f);
+            const char* names[4] = {"srbf.sum.R", "srbf.sum.G", "srbf.sum.B", "srbf.sum.dropped"};
+            for (int c = 0; c < 4; ++c)
+                fb.insert(names[c], Imf::Slice::Make(Imf::FLOAT, image.sums.data() + c, dw, 4 * sizeof(float),
+                                                     4 * sizeof(float) * std::size_t(w)));
+        }
         file.setFrameBuffer(fb);
         file.readPixels(dw.min.y, dw.max.y);
         if (grey) {
@@ -269,11 +278,16 @@ Image readImage(const std::filesystem::path& path, TexelPolicy policy, TexelRepo
 
 void writeExr(const std::filesystem::path& path, const Image& image) {
     checkImage(path, image);
+    if (!image.sums.empty() && image.sums.size() != std::size_t(image.width) * std::size_t(image.height) * 4)
+        fail(path, "cannot write: the accumulation does not match the image's size");
     try {
         writeFileAtomically(path, [&](const std::filesystem::path& tmp) {
             Imf::Header header(image.width, image.height);
             header.compression() = Imf::ZIP_COMPRESSION;
+            const char* sumNames[4] = {"srbf.sum.R", "srbf.sum.G", "srbf.sum.B", "srbf.sum.dropped"};
             for (const char* c : {"R", "G", "B"}) header.channels().insert(c, Imf::Channel(Imf::FLOAT));
+            if (!image.sums.empty())
+                for (const char* c : sumNames) header.channels().insert(c, Imf::Channel(Imf::FLOAT));
             for (const auto& [name, value] : image.metadata) header.insert(name, Imf::StringAttribute(value));
             Imf::OutputFile file(tmp.c_str(), header);
             Imf::FrameBuffer fb;
@@ -282,6 +296,11 @@ void writeExr(const std::filesystem::path& path, const Image& image) {
             fb.insert("R", Imf::Slice(Imf::FLOAT, base, xs, ys));
             fb.insert("G", Imf::Slice(Imf::FLOAT, base + sizeof(float), xs, ys));
             fb.insert("B", Imf::Slice(Imf::FLOAT, base + 2 * sizeof(float), xs, ys));
+            auto* sums = const_cast<char*>(reinterpret_cast<const char*>(image.sums.data()));
+            if (!image.sums.empty())
+                for (int c = 0; c < 4; ++c)
+                    fb.insert(sumNames[c], Imf::Slice(Imf::FLOAT, sums + c * sizeof(float), 4 * sizeof(float),
+                                                      4 * sizeof(float) * std::size_t(image.width)));
             file.setFrameBuffer(fb);
             file.writePixels(image.height);
         });

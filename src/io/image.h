@@ -24,6 +24,9 @@ struct Image {
     // EXR string attributes named "srbf:..." (what made the image: spp, method, seed, ...),
     // written by writeExr and read back by readImage.
     std::vector<std::pair<std::string, std::string>> metadata;
+    // A render's raw accumulation (per pixel: rgb sums and dropped samples), kept so that a
+    // partial render can be resumed exactly; written as channels srbf.sum.{R,G,B,dropped}.
+    std::vector<float> sums;
 
     Image() = default;
     Image(int w, int h) : width(w), height(h), rgb(std::size_t(w) * std::size_t(h) * 3, 0.0f) {}

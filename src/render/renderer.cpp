@@ -185,7 +185,8 @@ double Renderer::renderPass(gpu::Buffer& accum, const RenderOptions& options, st
     }
 }
 
-io::Image Renderer::render(const RenderOptions& options, RenderStats* stats, const PassCallback& afterPass) {
+io::Image Renderer::render(const RenderOptions& options, RenderStats* stats, const PassCallback& afterPass,
+                           const io::Image* resume, std::uint32_t resumeSpp) {
     const scene::Camera& cam = scene_.camera;
     if (options.spp == 0) throw std::invalid_argument("--spp must be at least 1");
 
@@ -199,6 +200,13 @@ io::Image Renderer::render(const RenderOptions& options, RenderStats* stats, con
     const std::uint32_t target = options.aov != kAovNone ? 1u : options.spp;
     const std::uint32_t perPass = budget ? std::max(1u, options.sppPerPass) : std::max(1u, std::min(options.sppPerPass, target));
     std::uint32_t total = 0;
+    if (resume) {
+        if (options.aov != kAovNone || budget) throw std::invalid_argument("an AOV or a GPU budget cannot be resumed");
+        if (resume->sums.size() != pixels * 4 || resumeSpp == 0 || resumeSpp >= target)
+            throw std::invalid_argument("the image to resume holds no accumulation of this size, or no samples to add");
+        accum.upload(resume->sums.data(), resume->sums.size() * sizeof(float));
+        total = resumeSpp;
+    }
     while (budget ? s.gpuMs < options.gpuBudgetMs : total < target) {
         const std::uint32_t n = budget ? perPass : std::min(perPass, target - total);
         s.gpuMs += renderPass(accum, options, total, n);
@@ -218,6 +226,8 @@ io::Image Renderer::render(const RenderOptions& options, RenderStats* stats, con
         for (int c = 0; c < 3; ++c) image.rgb[3 * i + c] = sums[i][c] * scale;
         if (options.aov == kAovNone) s.droppedSamples += std::uint64_t(sums[i].w);
     }
+    if (options.aov == kAovNone)
+        image.sums.assign(reinterpret_cast<const float*>(sums.data()), reinterpret_cast<const float*>(sums.data()) + 4 * pixels);
     if (stats) *stats = s;
     return image;
 }

@@ -41,8 +41,13 @@ public:
     // Renders options.spp samples per pixel in passes (or passes until options.gpuBudgetMs).
     // afterPass, if given, is called after every pass with the samples per pixel so far and the
     // wall time; returning false stops there, and the image holds the samples rendered.
+    // `resume`, if given, is an image this renderer wrote with the same options and stopped
+    // early: its accumulation (io::Image::sums) and its `resumeSpp` samples are the start, so
+    // that the result is bit-identical to an uninterrupted render. The image returned carries
+    // its accumulation (not for AOVs).
     using PassCallback = std::function<bool(std::uint32_t spp, double wallMs)>;
-    io::Image render(const RenderOptions& options, RenderStats* stats = nullptr, const PassCallback& afterPass = {});
+    io::Image render(const RenderOptions& options, RenderStats* stats = nullptr, const PassCallback& afterPass = {},
+                     const io::Image* resume = nullptr, std::uint32_t resumeSpp = 0);
 
     // Progressive rendering for callers that show the passes as they come (the preview);
     // render() is these two and a readback. createAccumulation: a zeroed buffer of one vec4 per
