@@ -17,13 +17,17 @@ using Parser = LineParser<BrdfLobeFileError>;
 
 }  // namespace
 
+std::string lobeFileSource(const std::string& source) {
+    std::string src = std::filesystem::path(source).filename().string();
+    for (char& c : src)
+        if (std::isspace(static_cast<unsigned char>(c))) c = '_';
+    return src.empty() ? "-" : src;
+}
+
 BrdfLobeFile makeBrdfLobeFile(const BrdfFitData& data, const BrdfFitOptions& options, const BrdfFitResult& result) {
     BrdfLobeFile f;
     f.inputHash = data.inputHash;
-    std::string src = std::filesystem::path(data.source).filename().string();
-    for (char& c : src)
-        if (std::isspace(static_cast<unsigned char>(c))) c = '_';
-    f.inputSource = src.empty() ? "-" : src;
+    f.inputSource = lobeFileSource(data.source);
     f.layout = data.layout;
     f.lobes = options.lobes;
     f.lambdaMin = options.lambdaMin;

@@ -58,6 +58,10 @@ struct BrdfLobeFile {
 
 BrdfLobeFile makeBrdfLobeFile(const BrdfFitData& data, const BrdfFitOptions& options, const BrdfFitResult& result);
 
+// The input_source token a fit of `source` (a path, or a table's source name) records: its
+// file name with spaces made '_', "-" if empty.
+std::string lobeFileSource(const std::string& source);
+
 void writeBrdfLobes(std::ostream& out, const BrdfLobeFile& file);
 // `name` is used in error messages.
 BrdfLobeFile readBrdfLobes(std::istream& in, const std::string& name);

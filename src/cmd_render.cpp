@@ -76,12 +76,6 @@ std::string settingsKey(const RenderArgs& a, const render::RenderOptions& o, con
     return s.str();
 }
 
-std::string metadataValue(const io::Image& img, const std::string& key) {
-    for (const auto& [k, v] : img.metadata)
-        if (k == key) return v;
-    return "";
-}
-
 }  // namespace
 
 void addRender(CLI::App& app) {
@@ -138,7 +132,7 @@ void addRender(CLI::App& app) {
         if (!args->resume.empty()) {
             if (options.aov != kAovNone) throw std::runtime_error("--resume: an AOV has nothing to resume");
             resumeFrom = io::readImage(args->resume, io::TexelPolicy::Raw);
-            const std::string recorded = metadataValue(resumeFrom, "srbf:settings");
+            const std::string recorded = resumeFrom.metadataValue("srbf:settings");
             if (resumeFrom.sums.empty() || recorded.empty())
                 throw std::runtime_error("--resume " + args->resume + ": not an image srbf render wrote (no accumulation)");
             if (recorded != settings) {
@@ -152,7 +146,7 @@ void addRender(CLI::App& app) {
                                 (i < b.size() ? b[i] : "-") + ")";
                 throw std::runtime_error("--resume " + args->resume + ": rendered with other settings: " + diff);
             }
-            resumeSpp = std::uint32_t(std::stoul(metadataValue(resumeFrom, "srbf:spp")));
+            resumeSpp = std::uint32_t(std::stoul(resumeFrom.metadataValue("srbf:spp")));
             if (resumeSpp >= options.spp)
                 throw std::runtime_error("--resume " + args->resume + ": already holds " + std::to_string(resumeSpp) +
                                          " spp; ask for more with --spp");

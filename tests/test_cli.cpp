@@ -415,13 +415,6 @@ TEST(Cli, FitCacheEntriesAreCheckedAndRefittedWhenWrong) {
     EXPECT_NE(r.err.find("cannot write the fit cache"), std::string::npos) << r.err;
 }
 
-// The value of metadata `key` in an image srbf wrote ("" if absent).
-std::string meta(const Image& img, const std::string& key) {
-    for (const auto& [k, v] : img.metadata)
-        if (k == key) return v;
-    return "";
-}
-
 TEST(Cli, TimeBudgetAndInterruptionWriteWhatWasRenderedMarkedPartial) {
     const fs::path dir = scratch();
     const fs::path scene = writeScene(dir);
@@ -430,13 +423,13 @@ TEST(Cli, TimeBudgetAndInterruptionWriteWhatWasRenderedMarkedPartial) {
     Result r = runSrbf({"render", scene.string(), "--spp", huge, "--time", "0.5", "--out", (dir / "t.exr").string()}, dir);
     ASSERT_EQ(r.rc, 0) << r.err;
     Image img = srbf::io::readImage(dir / "t.exr");
-    const long spp = std::stol(meta(img, "srbf:spp"));
+    const long spp = std::stol(img.metadataValue("srbf:spp"));
     EXPECT_GE(spp, 4);
     EXPECT_LT(spp, 1l << 20);
-    EXPECT_EQ(meta(img, "srbf:partial"), "yes");
-    EXPECT_EQ(meta(img, "srbf:spp_requested"), huge);
-    EXPECT_EQ(meta(img, "srbf:method"), "mis");
-    EXPECT_EQ(meta(img, "srbf:sampler"), "sobol");
+    EXPECT_EQ(img.metadataValue("srbf:partial"), "yes");
+    EXPECT_EQ(img.metadataValue("srbf:spp_requested"), huge);
+    EXPECT_EQ(img.metadataValue("srbf:method"), "mis");
+    EXPECT_EQ(img.metadataValue("srbf:sampler"), "sobol");
     EXPECT_NE(r.out.find(std::to_string(spp) + " spp of " + huge), std::string::npos) << r.out;
     // SIGINT while rendering: the image so far, exit 130; a complete render is not partial.
     const fs::path out = dir / "i.exr", log = dir / "i.log";
@@ -456,15 +449,15 @@ TEST(Cli, TimeBudgetAndInterruptionWriteWhatWasRenderedMarkedPartial) {
     ASSERT_EQ(waitpid(child, &status, 0), child);
     EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 130) << status << "\n" << readText(log);
     img = srbf::io::readImage(out);
-    EXPECT_EQ(meta(img, "srbf:partial"), "yes");
-    EXPECT_GE(std::stol(meta(img, "srbf:spp")), 4);
+    EXPECT_EQ(img.metadataValue("srbf:partial"), "yes");
+    EXPECT_GE(std::stol(img.metadataValue("srbf:spp")), 4);
     EXPECT_TRUE(fs::exists(dir / "i.png"));
     EXPECT_NE(readText(log).find("interrupted"), std::string::npos) << readText(log);
     r = runSrbf({"render", scene.string(), "--spp", "8", "--out", (dir / "c.exr").string()}, dir);
     ASSERT_EQ(r.rc, 0) << r.err;
     img = srbf::io::readImage(dir / "c.exr");
-    EXPECT_EQ(meta(img, "srbf:partial"), "no");
-    EXPECT_EQ(meta(img, "srbf:spp"), "8");
+    EXPECT_EQ(img.metadataValue("srbf:partial"), "no");
+    EXPECT_EQ(img.metadataValue("srbf:spp"), "8");
 }
 
 TEST(Cli, ResumedRenderIsBitIdenticalToAnUninterruptedOne) {
@@ -476,12 +469,12 @@ TEST(Cli, ResumedRenderIsBitIdenticalToAnUninterruptedOne) {
     const fs::path part = dir / "part.exr";
     r = runSrbf({"render", scene.string(), "--spp", "32", "--time", "0.001", "--out", part.string()}, dir);
     ASSERT_EQ(r.rc, 0) << r.err;
-    EXPECT_EQ(meta(srbf::io::readImage(part), "srbf:spp"), "4");
+    EXPECT_EQ(srbf::io::readImage(part).metadataValue("srbf:spp"), "4");
     r = runSrbf({"render", scene.string(), "--spp", "32", "--resume", part.string(), "--out", part.string()}, dir);
     ASSERT_EQ(r.rc, 0) << r.err;
     const Image full = srbf::io::readImage(dir / "full.exr"), resumed = srbf::io::readImage(part);
-    EXPECT_EQ(meta(resumed, "srbf:spp"), "32");
-    EXPECT_EQ(meta(resumed, "srbf:partial"), "no");
+    EXPECT_EQ(resumed.metadataValue("srbf:spp"), "32");
+    EXPECT_EQ(resumed.metadataValue("srbf:partial"), "no");
     ASSERT_EQ(full.rgb.size(), resumed.rgb.size());
     EXPECT_EQ(std::memcmp(full.rgb.data(), resumed.rgb.data(), full.rgb.size() * sizeof(float)), 0);
     // Other settings, or nothing to add: refused, naming what differs.

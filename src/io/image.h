@@ -28,6 +28,13 @@ struct Image {
     // partial render can be resumed exactly; written as channels srbf.sum.{R,G,B,dropped}.
     std::vector<float> sums;
 
+    // The value of metadata `key`, "" if absent.
+    std::string metadataValue(const std::string& key) const {
+        for (const auto& [k, v] : metadata)
+            if (k == key) return v;
+        return "";
+    }
+
     Image() = default;
     Image(int w, int h) : width(w), height(h), rgb(std::size_t(w) * std::size_t(h) * 3, 0.0f) {}
     float* texel(int x, int y) { return &rgb[(std::size_t(y) * std::size_t(width) + std::size_t(x)) * 3]; }

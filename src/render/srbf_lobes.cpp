@@ -1,6 +1,5 @@
 #include "render/srbf_lobes.h"
 
-#include <cctype>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -125,9 +124,7 @@ std::vector<fit::BrdfBinFit> brdfLobes(const scene::Material& m, const SrbfFitSe
     const std::filesystem::path file = dir / ("brdf-" + key(input, settings.str()) + ".lobes");
     // The fit's own record of its input: a measured file's name (the key already hashes its
     // bytes), a Lambert table's hash (cheap to make: one cell).
-    std::string source = m.type == scene::Material::Type::Lambert ? "lambert" : m.file.filename().string();
-    for (char& c : source)
-        if (std::isspace(static_cast<unsigned char>(c))) c = '_';
+    const std::string source = fit::lobeFileSource(m.type == scene::Material::Type::Lambert ? "lambert" : m.file.string());
     const auto cached = !s.useCache ? std::nullopt
                                     : readCacheEntry<fit::BrdfLobeFile>(file, &fit::readBrdfLobeFile, [&](const fit::BrdfLobeFile& f) {
                                           if (f.layout.bins != s.brdfBins || f.lobes != s.brdfLobes)
