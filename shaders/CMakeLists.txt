@@ -4,5 +4,8 @@ srbf_add_shaders(srbf_kernels
   trace_rays.comp
   render.comp
   render_srbf.comp
+  render_warp.comp
+  render_mis.comp
+  render_warp_build.comp
   preview_display.comp
 )

@@ -79,6 +79,9 @@ Variant makeVariant(const std::string& spec, const render::RenderOptions& base) 
     } else if (name == "srbf") {
         v.options.method = kMethodSrbf;
         v.options.srbfTechnique = kSrbfRis;
+    } else if (name == "srbf-warp") {
+        v.options.method = kMethodSrbf;
+        v.options.srbfTechnique = kSrbfWarp;
     } else {
         v.options.method = render::methodFromName(name);
         v.options.heuristic = kHeuristicPower;

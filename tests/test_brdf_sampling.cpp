@@ -364,3 +364,42 @@ TEST_P(EnvSampling, SamplesFollowThePdfWhichIntegratesToOne) {
 }
 
 INSTANTIATE_TEST_SUITE_P(FullAndCompensated, EnvSampling, ::testing::Bool());
+
+TEST(WarpSampling, GridThroughTheTableFollowsItsPdf) {
+    // The product warp (kSrbfWarp) with a random grid on Cayman's table: warpSample against
+    // warpPdf (chi-square over the whole sphere, with the cosine share), and the pdf integrates
+    // to 1; with a tilted shading normal and the grid built at another normal, and without a
+    // grid (the material's own sampler).
+    const MeasuredMaterial m = load("cayman.brdf");
+    std::mt19937 rng(11);
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    std::vector<std::uint32_t> cells(kWarpStride);
+    SceneView view = m.view;
+    view.warp = cells.data();
+    const vec3 nsBuilt = normalize(vec3(0.1f, 0.2f, 1.0f));
+    SurfacePoint s{};
+    s.ns = s.ng = normalize(vec3(0.15f, 0.25f, 1.0f));
+    s.material = 0u;
+    const vec3 wo = normalize(vec3(0.5f, -0.3f, 0.8f));
+    const MaterialSampling own = materialSampling(m.gpu, frameToLocal(s.ns, wo));
+    const double alpha = test::sidak(0.01, 3);
+    for (int variant = 0; variant < 3; ++variant) {
+        float g[kWarpGrid * kWarpGrid];
+        // Mostly empty cells and a few bright ones (the light a glossy lobe sees), or all zero.
+        for (float& v : g) v = variant == 2 ? 0.0f : u(rng) < 0.7f ? 0.0f : std::pow(10.0f, 3.0f * u(rng));
+        warpStore(view, 0u, g, variant == 0 ? kWarpDefensive : 0.0f, nsBuilt, 0u);
+        const WarpGrid w = warpGridAt(view, 0u, s);
+        EXPECT_EQ(w.use, variant != 2);
+        const SphereCheck c = checkSphereSampler([&](vec3 d) { return double(warpPdf(view, w, s, m.gpu, own, d)); },
+                                                 [&](vec3& d) {
+                                                     d = warpSample(view, w, s, m.gpu, own, vec3(u(rng), u(rng), u(rng)));
+                                                     return warpPdf(view, w, s, m.gpu, own, d) > 0.0f;
+                                                 },
+                                                 false, 32, 400000);
+        std::printf("warp variant %d: pdf integral %.5f, chi2 %.1f (dof %d), p = %.3g, %d samples with no pdf\n", variant,
+                    c.integral, c.chi2.stat, c.chi2.dof, c.chi2.p, c.failed);
+        EXPECT_NEAR(c.integral, 1.0, 5e-3);
+        EXPECT_EQ(c.failed, 0);
+        EXPECT_GT(c.chi2.p, alpha);
+    }
+}

@@ -150,7 +150,7 @@ TEST_F(RenderTest, GpuMatchesCpuReference) {
                           Case{kMethodSrbf, kSrbfRis, kRisTargetSrbf, kRisProposalTable},
                           Case{kMethodRis, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, false, 2},
                           Case{kMethodSrbf, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, false, 1}, Case{kMethodSrbf, kSrbfProducts},
-                          Case{kMethodBrdfSrbf},
+                          Case{kMethodBrdfSrbf}, Case{kMethodSrbf, kSrbfWarp},
                           Case{kMethodMis, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, false, 0, kSamplerIndependent}}) {
         const std::uint32_t method = tc.method;
         render::RenderOptions options{.method = method, .aov = kAovNone, .spp = spp, .sppPerPass = 2, .sampler = tc.sampler,
@@ -159,8 +159,17 @@ TEST_F(RenderTest, GpuMatchesCpuReference) {
                                       .oracleCandidates = 16};
         if (tc.picks > 0) options.risPicks = options.srbfPicks = tc.picks;
         const io::Image gpuImg = renderer.render(options);
-        const SceneView view = prepared.view();
+        SceneView view = prepared.view();
         const scene::Camera& cam = prepared.camera;
+        std::vector<std::uint32_t> warpCells;
+        if (tc.srbfTechnique == kSrbfWarp) {
+            // The grids of the warp technique, built on the CPU as the GPU builds them before its first pass.
+            warpCells.assign(std::size_t(cam.width) * cam.height * kWarpStride, 0u);
+            view.warp = warpCells.data();
+            const RenderPush pc = render::makeRenderPush(prepared, options, 0, 2);
+            for (int y = 0; y < cam.height; ++y)
+                for (int x = 0; x < cam.width; ++x) warpBuild(view, pc, uvec2(x, y), options.warpDefensive);
+        }
         int differing = 0;
         double worst = 0.0, meanGpu = 0.0, meanCpu = 0.0;
         for (int y = 0; y < cam.height; ++y)

@@ -178,6 +178,10 @@ RenderPush makeRenderPush(const PreparedScene& scene, const RenderOptions& optio
     if (srbfRis && options.srbfBroadToMis) pc.options2.w |= kFlagBroadToMis;
     pc.options3 = glm::uvec4(candidates | compensatedEnv << 16u, risTarget | proposal << 8u | (picks - 1u) << 16u,
                              glm::floatBitsToUint(options.srbfEnvShare), glm::floatBitsToUint(options.srbfMinBrdfSharpness));
+    if (options.method == kMethodSrbf && options.srbfTechnique == kSrbfWarp) {
+        pc.options2.w = (pc.options2.w & ~(kFlagMisCompensation | kFlagBroadToMis)) | kFlagWarp;
+        pc.options3 = glm::uvec4(glm::floatBitsToUint(options.srbfCompensation), glm::floatBitsToUint(options.warpDefensive), 0u, 0u);
+    }
     return pc;
 }
 

@@ -6,7 +6,10 @@
 #include <stdexcept>
 
 #include "spv/render.spv.h"
+#include "spv/render_mis.spv.h"
 #include "spv/render_srbf.spv.h"
+#include "spv/render_warp.spv.h"
+#include "spv/render_warp_build.spv.h"
 
 namespace srbf::render {
 
@@ -24,10 +27,16 @@ gpu::Buffer storage(gpu::Context& ctx, const std::vector<T>& items) {
     return gpu::Buffer::storage(ctx, std::span<const T>(items));
 }
 
-// Bindings 0..10 of render.comp and render_srbf.comp (render_body.glsl), in order.
+// Bindings 0..11 of the render kernels (render_body.glsl), in order.
 std::vector<VkDescriptorType> renderBindings() {
     const VkDescriptorType texel = VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER, storage = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
-    return {texel, texel, storage, storage, texel, storage, storage, storage, storage, texel, storage};
+    return {texel, texel, storage, storage, texel, storage, storage, storage, storage, texel, storage, storage};
+}
+
+// Whether a pass's grids (kSrbfWarp) were built for this camera and defensive share.
+bool sameWarpInputs(const RenderPush& a, const RenderPush& b) {
+    return a.eye == b.eye && a.right == b.right && a.up == b.up && a.forward == b.forward && a.image.x == b.image.x &&
+           a.image.y == b.image.y && a.options3.y == b.options3.y;
 }
 
 // The head of render_body.glsl's Progress buffer (a done count per pixel follows).
@@ -51,6 +60,7 @@ std::uint32_t methodFromName(const std::string& name) {
 }
 
 bool needsSrbfLobes(const RenderOptions& options) {
+    if (options.method == kMethodSrbf && options.srbfTechnique == kSrbfWarp) return false;
     return (options.method == kMethodSrbf || options.method == kMethodBrdfSrbf) && options.aov == kAovNone;
 }
 
@@ -108,12 +118,20 @@ Renderer::Renderer(gpu::Context& context, const PreparedScene& scene)
       dist_(storage(context, scene.dist)),
       brdfTexels_(storage(context, scene.brdfTexels)),
       lobes_(texels(context, scene.lobes, VK_FORMAT_R32G32B32A32_SFLOAT)),  // 2 texels per lobe
+      warpGrids_(context, 16, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT),
       kernel_(context, "render", {kSpv_render, sizeof(kSpv_render) / sizeof(std::uint32_t)},
               renderBindings(),
               sizeof(RenderPush)),
+      misKernel_(context, "render_mis", {kSpv_render_mis, sizeof(kSpv_render_mis) / sizeof(std::uint32_t)},
+                 renderBindings(), sizeof(RenderPush)),
       srbfKernel_(context, "render_srbf", {kSpv_render_srbf, sizeof(kSpv_render_srbf) / sizeof(std::uint32_t)},
               renderBindings(),
-              sizeof(RenderPush)) {
+              sizeof(RenderPush)),
+      warpKernel_(context, "render_warp", {kSpv_render_warp, sizeof(kSpv_render_warp) / sizeof(std::uint32_t)},
+                  renderBindings(), sizeof(RenderPush)),
+      warpBuildKernel_(context, "render_warp_build",
+                       {kSpv_render_warp_build, sizeof(kSpv_render_warp_build) / sizeof(std::uint32_t)}, renderBindings(),
+                       sizeof(RenderPush)) {
     const std::uint64_t storageLimit = context.info().maxStorageBufferRange;
     const std::uint64_t pixels = std::uint64_t(scene.camera.width) * std::uint64_t(scene.camera.height);
     if (pixels * sizeof(glm::vec4) > storageLimit) {
@@ -161,13 +179,32 @@ double Renderer::renderPass(gpu::Buffer& accum, const RenderOptions& options, st
     const std::size_t pixels = std::size_t(cam.width) * std::size_t(cam.height);
     const VkDeviceSize progressBytes = sizeof(ProgressHead) + pixels * sizeof(std::uint32_t);
     if (progress_.size() != progressBytes) progress_ = gpu::Buffer(context_, progressBytes, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
-    const gpu::Buffer* buffers[] = {&nodes_, &tris_, &attrs_, &materials_, &envTexels_, &envmaps_, &accum, &dist_, &brdfTexels_, &lobes_, &progress_};
     RenderPush pc = makeRenderPush(scene_, options, firstSample, samples);
-    const bool products = options.method == kMethodSrbf && options.srbfTechnique == kSrbfProducts && options.aov == kAovNone;
-    gpu::Kernel& kernel = products ? srbfKernel_ : kernel_;
+    const bool srbf = options.method == kMethodSrbf && options.aov == kAovNone;
+    const bool warp = srbf && options.srbfTechnique == kSrbfWarp;
+    double ms = 0.0;
+    if (warp && !(warpBuilt_ && sameWarpInputs(warpBuiltFor_, pc))) {
+        const VkDeviceSize bytes = pixels * kWarpStride * sizeof(std::uint32_t);
+        if (bytes > context_.info().maxStorageBufferRange)
+            throw std::runtime_error("--srbf-technique warp needs " + std::to_string(bytes >> 20) +
+                                     " MiB of per-pixel grids for this image, beyond this device's storage buffer range (" +
+                                     std::to_string(context_.info().maxStorageBufferRange >> 20) + " MiB)");
+        if (warpGrids_.size() != bytes) warpGrids_ = gpu::Buffer(context_, bytes, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+        const gpu::Buffer* buffers[] = {&nodes_,  &tris_,       &attrs_, &materials_, &envTexels_, &envmaps_,
+                                        &accum,   &dist_,       &brdfTexels_, &lobes_, &progress_, &warpGrids_};
+        ms += warpBuildKernel_.run(buffers, gpu::groupsFor(std::uint64_t(cam.width), kRenderGroupSize),
+                                   gpu::groupsFor(std::uint64_t(cam.height), kRenderGroupSize), 1, &pc, sizeof(pc));
+        warpBuilt_ = true;
+        warpBuiltFor_ = pc;
+    }
+    const gpu::Buffer* buffers[] = {&nodes_, &tris_, &attrs_, &materials_, &envTexels_, &envmaps_,
+                                    &accum,  &dist_, &brdfTexels_, &lobes_, &progress_, &warpGrids_};
+    gpu::Kernel& kernel = warp                                                   ? warpKernel_
+                          : srbf && options.srbfTechnique == kSrbfProducts          ? srbfKernel_
+                          : options.method == kMethodMis && options.aov == kAovNone ? misKernel_
+                                                                                    : kernel_;
     // lavapipe ends a shader invocation's loops after 65,535 iterations in all; the pixels that
     // ran out keep the samples they finished, and dispatching again resumes them (render_body.glsl).
-    double ms = 0.0;
     for (;;) {
         const ProgressHead zero{};
         progress_.upload(&zero, sizeof(zero));

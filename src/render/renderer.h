@@ -66,9 +66,15 @@ private:
     const PreparedScene& scene_;
     gpu::Buffer nodes_, tris_, attrs_, materials_, envTexels_, envmaps_, dist_, brdfTexels_, lobes_;
     gpu::Buffer progress_;    // render_body.glsl's Progress, sized to the camera at each pass
+    gpu::Buffer warpGrids_;   // kSrbfWarp's per-pixel grids (a placeholder until a warp pass)
+    bool warpBuilt_ = false;  // warpGrids_ holds the grids of the push constants warpBuiltFor_
+    RenderPush warpBuiltFor_{};
     std::uint32_t resumedDispatches_ = 0;  // since construction (RenderStats)
-    gpu::Kernel kernel_;      // every method but srbf, AOVs
+    gpu::Kernel kernel_;      // every other method, AOVs
+    gpu::Kernel misKernel_;   // --method mis
     gpu::Kernel srbfKernel_;  // --method srbf with the paper's product lobes
+    gpu::Kernel warpKernel_;  // --method srbf --srbf-technique warp
+    gpu::Kernel warpBuildKernel_;  // its per-pixel grids
 };
 
 }  // namespace srbf::render
