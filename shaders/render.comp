@@ -1,5 +1,6 @@
 #version 460
-// Renders one pass of samples per pixel (every method but srbf and mis, and the AOVs).
+// Renders one pass of samples per pixel for any method and the AOVs (renderer.cpp runs the
+// kernels of single methods instead where it can).
 #extension GL_GOOGLE_include_directive : require
 #define SRBF_PRODUCTS 0
 #define SRBF_WARP 0

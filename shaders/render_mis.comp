@@ -1,7 +1,7 @@
 #version 460
-// Renders one pass of samples per pixel with mis (no AOV): the other methods' code drops out.
+// Renders one pass of samples per pixel with one method, no AOV (renderer.cpp): the other methods' code drops out.
 #extension GL_GOOGLE_include_directive : require
 #define SRBF_PRODUCTS 0
 #define SRBF_WARP 0
-#define SRBF_ONLY_METHOD kMethodMis  // renderer.cpp runs it only for kMethodMis without an AOV
+#define SRBF_ONLY_METHOD kMethodMis
 #include "render_body.glsl"

@@ -1,12 +1,17 @@
 // srbf compare A B: difference metrics between a test image and a reference.
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <memory>
+#include <numeric>
 #include <stdexcept>
 #include <string>
 
 #include <nlohmann/json.hpp>
 
 #include "commands.h"
+#include "io/atomic_file.h"
+#include "io/files.h"
 #include "io/image.h"
 #include "io/image_compare.h"
 
@@ -17,6 +22,8 @@ namespace {
 struct CompareOptions {
     std::string a;
     std::string b;
+    std::string errorMap;
+    std::uint32_t worst = 0;
     bool json = false;
 };
 
@@ -28,7 +35,22 @@ void runCompare(const CompareOptions& o) {
         throw std::runtime_error("image sizes differ: " + o.a + " is " + std::to_string(a.width) + "x" +
                                  std::to_string(a.height) + ", " + o.b + " is " + std::to_string(b.width) + "x" +
                                  std::to_string(b.height));
+    if (!o.errorMap.empty()) io::checkOutputs({{"--error-map", o.errorMap}}, {o.a, o.b});
     const io::CompareResult r = io::compareImages(a, b);
+    const io::Image map = io::relMseMap(a, b);
+    if (!o.errorMap.empty())
+        io::writeFilesTogether({{o.errorMap, [&](const std::filesystem::path& tmp) { io::writeExr(tmp, map); }}});
+    // The pixels with the largest relMSE, largest first (non-finite ones are not ranked).
+    std::vector<std::size_t> worst;
+    if (o.worst > 0) {
+        for (std::size_t i = 0; i < map.rgb.size() / 3; ++i)
+            if (std::isfinite(map.rgb[3 * i])) worst.push_back(i);
+        const std::size_t n = std::min<std::size_t>(o.worst, worst.size());
+        std::partial_sort(worst.begin(), worst.begin() + std::ptrdiff_t(n), worst.end(),
+                          [&](std::size_t x, std::size_t y) { return map.rgb[3 * x] > map.rgb[3 * y]; });
+        worst.resize(n);
+    }
+    const double total = r.relMse * double(r.pixelsCompared);  // the sum of the pixels' relMSE
 
     if (o.json) {
         // NaN metrics (no comparable pixel) become null.
@@ -43,6 +65,14 @@ void runCompare(const CompareOptions& o) {
             {"relmse", r.relMse},
             {"max_abs", r.maxAbs},
         };
+        if (o.worst > 0) {
+            j["worst"] = nlohmann::json::array();
+            for (std::size_t i : worst)
+                j["worst"].push_back({{"x", i % std::size_t(a.width)}, {"y", i / std::size_t(a.width)},
+                                      {"relmse", map.rgb[3 * i]}, {"share", map.rgb[3 * i] / total},
+                                      {"a", {a.rgb[3 * i], a.rgb[3 * i + 1], a.rgb[3 * i + 2]}},
+                                      {"b", {b.rgb[3 * i], b.rgb[3 * i + 1], b.rgb[3 * i + 2]}}});
+        }
         std::printf("%s\n", j.dump(2).c_str());
         return;
     }
@@ -56,6 +86,12 @@ void runCompare(const CompareOptions& o) {
     std::printf("A Inf values:    %zu\n", r.infA);
     std::printf("B NaN values:    %zu\n", r.nanB);
     std::printf("B Inf values:    %zu\n", r.infB);
+    if (!worst.empty()) std::printf("worst pixels (x, y: relMSE, share of the total; A; B):\n");
+    for (std::size_t i : worst)
+        std::printf("  %4zu %4zu: %.4g, %.2f%%; A (%.5g, %.5g, %.5g); B (%.5g, %.5g, %.5g)\n", i % std::size_t(a.width),
+                    i / std::size_t(a.width), map.rgb[3 * i], 100.0 * map.rgb[3 * i] / total, a.rgb[3 * i],
+                    a.rgb[3 * i + 1], a.rgb[3 * i + 2], b.rgb[3 * i], b.rgb[3 * i + 1], b.rgb[3 * i + 2]);
+    if (!o.errorMap.empty()) std::printf("wrote %s (relMSE per pixel)\n", o.errorMap.c_str());
 }
 
 }  // namespace
@@ -74,6 +110,8 @@ void addCompare(CLI::App& app) {
     sub->add_option("A", opts->a, "Test image (EXR or .hdr)")->required();
     sub->add_option("B", opts->b, "Reference image (EXR or .hdr)")->required();
     sub->add_flag("--json", opts->json, "Print one JSON object instead of text");
+    sub->add_option("--error-map", opts->errorMap, "Write each pixel's relMSE (channels averaged) to this EXR");
+    sub->add_option("--worst", opts->worst, "List the N pixels of largest relMSE with their values")->check(CLI::Range(0u, 1000000u));
     sub->callback([opts] { runCompare(*opts); });
 }
 

@@ -189,6 +189,40 @@ TEST(Cli, CompareMetricsMatchIndependentComputation) {
     EXPECT_EQ(j.at("a").at("path").get<std::string>(), pa.string());
     EXPECT_EQ(j.at("b").at("path").get<std::string>(), pb.string());
 
+    // The error map holds each pixel's relMSE (NaN where a channel is not finite), and --worst
+    // ranks the pixels by it.
+    const fs::path map = dir / "map.exr";
+    const Result mapped = runSrbf({"compare", "--json", "--worst", "3", "--error-map", map.string(), pa.string(), pb.string()}, dir);
+    ASSERT_EQ(mapped.rc, 0) << mapped.err;
+    const Image m = srbf::io::readImage(map, srbf::io::TexelPolicy::Raw);
+    ASSERT_EQ(m.width, w);
+    ASSERT_EQ(m.height, h);
+    std::vector<std::pair<double, int>> pixels;
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            double e = 0.0;
+            bool finite = true;
+            for (int c = 0; c < 3; ++c) {
+                finite = finite && std::isfinite(a.texel(x, y)[c]) && std::isfinite(b.texel(x, y)[c]);
+                const double d = double(a.texel(x, y)[c]) - double(b.texel(x, y)[c]);
+                e += d * d / (double(b.texel(x, y)[c]) * b.texel(x, y)[c] + 0.01) / 3.0;
+            }
+            if (!finite) {
+                EXPECT_TRUE(std::isnan(m.texel(x, y)[0])) << x << ", " << y;
+                continue;
+            }
+            EXPECT_NEAR(m.texel(x, y)[0], e, 1e-6 * e + 1e-12) << x << ", " << y;
+            pixels.push_back({e, y * w + x});
+        }
+    std::sort(pixels.rbegin(), pixels.rend());
+    const auto worst = nlohmann::json::parse(mapped.out).at("worst");
+    ASSERT_EQ(worst.size(), 3u);
+    for (int i = 0; i < 3; ++i) {
+        EXPECT_EQ(worst[i].at("x").get<int>(), pixels[i].second % w) << "rank " << i;
+        EXPECT_EQ(worst[i].at("y").get<int>(), pixels[i].second / w) << "rank " << i;
+        EXPECT_NEAR(worst[i].at("share").get<double>(), pixels[i].first / (relMse * compared), 1e-6) << "rank " << i;
+    }
+
     // Swapping the reference changes relMSE (B is the denominator) but not RMSE or max.
     const Result swapped = runSrbf({"compare", "--json", pb.string(), pa.string()}, dir);
     ASSERT_EQ(swapped.rc, 0) << swapped.err;

@@ -62,4 +62,26 @@ CompareResult compareImages(const Image& a, const Image& b) {
     return r;
 }
 
+Image relMseMap(const Image& a, const Image& b) {
+    if (a.width != b.width || a.height != b.height || a.rgb.size() != b.rgb.size())
+        throw std::invalid_argument("image sizes differ: " + std::to_string(a.width) + "x" +
+                                    std::to_string(a.height) + " vs " + std::to_string(b.width) + "x" +
+                                    std::to_string(b.height));
+    Image map(a.width, a.height);
+    for (std::size_t i = 0; i < a.rgb.size() / 3; ++i) {
+        const float* ta = &a.rgb[i * 3];
+        const float* tb = &b.rgb[i * 3];
+        double e = std::numeric_limits<double>::quiet_NaN();
+        if (finiteTexel(ta) && finiteTexel(tb)) {
+            e = 0.0;
+            for (int c = 0; c < 3; ++c) {
+                const double d = double(ta[c]) - double(tb[c]);
+                e += d * d / (double(tb[c]) * double(tb[c]) + kRelMseEpsilon) / 3.0;
+            }
+        }
+        for (int c = 0; c < 3; ++c) map.rgb[i * 3 + c] = float(e);
+    }
+    return map;
+}
+
 }  // namespace srbf::io

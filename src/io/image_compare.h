@@ -26,4 +26,9 @@ inline constexpr double kRelMseEpsilon = 1e-2;
 // texel cannot poison them) and shows up in the counts instead.
 CompareResult compareImages(const Image& a, const Image& b);
 
+// The relMSE of each pixel (its 3 channels averaged), in every channel of the image returned;
+// NaN where either image has a non-finite channel. The mean over the finite pixels is
+// CompareResult::relMse. Throws as compareImages.
+Image relMseMap(const Image& a, const Image& b);
+
 }  // namespace srbf::io

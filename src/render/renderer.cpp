@@ -6,7 +6,12 @@
 #include <stdexcept>
 
 #include "spv/render.spv.h"
+#include "spv/render_brdf.spv.h"
+#include "spv/render_brdf_srbf.spv.h"
+#include "spv/render_cosine.spv.h"
+#include "spv/render_env.spv.h"
 #include "spv/render_mis.spv.h"
+#include "spv/render_ris.spv.h"
 #include "spv/render_srbf.spv.h"
 #include "spv/render_warp.spv.h"
 #include "spv/render_warp_build.spv.h"
@@ -31,6 +36,39 @@ gpu::Buffer storage(gpu::Context& ctx, const std::vector<T>& items) {
 std::vector<VkDescriptorType> renderBindings() {
     const VkDescriptorType texel = VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER, storage = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
     return {texel, texel, storage, storage, texel, storage, storage, storage, storage, texel, storage, storage};
+}
+
+// The render kernels (Renderer::kernel): the one for any method and the AOVs, one per method
+// (lavapipe runs both sides of every branch, so a kernel that cannot take the other methods'
+// branches is faster: mis 1.3-1.4x), srbf's techniques, and the warp grids' builder.
+struct KernelSource {
+    const char* name;
+    std::span<const std::uint32_t> spirv;
+};
+#define SRBF_KERNEL(name) KernelSource{#name, {kSpv_##name, sizeof(kSpv_##name) / sizeof(std::uint32_t)}}
+const KernelSource kKernels[] = {SRBF_KERNEL(render),      SRBF_KERNEL(render_cosine),    SRBF_KERNEL(render_env),
+                                 SRBF_KERNEL(render_brdf), SRBF_KERNEL(render_mis),       SRBF_KERNEL(render_ris),
+                                 SRBF_KERNEL(render_brdf_srbf), SRBF_KERNEL(render_srbf), SRBF_KERNEL(render_warp),
+                                 SRBF_KERNEL(render_warp_build)};
+#undef SRBF_KERNEL
+enum KernelId : std::size_t { kAnyKernel, kCosineKernel, kEnvKernel, kBrdfKernel, kMisKernel, kRisKernel, kBrdfSrbfKernel,
+                              kProductsKernel, kWarpKernel, kWarpBuildKernel, kKernelCount };
+static_assert(std::size(kKernels) == kKernelCount);
+
+// The kernel of a pass with these options and push constants (makeRenderPush's).
+KernelId kernelFor(const RenderOptions& options, const RenderPush& pc) {
+    if (options.aov != kAovNone) return kAnyKernel;
+    if (options.method == kMethodSrbf && options.srbfTechnique == kSrbfWarp) return kWarpKernel;
+    if (options.method == kMethodSrbf && options.srbfTechnique == kSrbfProducts) return kProductsKernel;
+    switch (pc.options.x) {  // the method the kernel runs: the oracle and srbf's ris technique are kMethodRis
+        case kMethodCosine: return kCosineKernel;
+        case kMethodEnv: return kEnvKernel;
+        case kMethodBrdf: return kBrdfKernel;
+        case kMethodMis: return kMisKernel;
+        case kMethodRis: return kRisKernel;
+        case kMethodBrdfSrbf: return kBrdfSrbfKernel;
+        default: return kAnyKernel;
+    }
 }
 
 // Whether a pass's grids (kSrbfWarp) were built for this camera and defensive share.
@@ -119,19 +157,7 @@ Renderer::Renderer(gpu::Context& context, const PreparedScene& scene)
       brdfTexels_(storage(context, scene.brdfTexels)),
       lobes_(texels(context, scene.lobes, VK_FORMAT_R32G32B32A32_SFLOAT)),  // 2 texels per lobe
       warpGrids_(context, 16, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT),
-      kernel_(context, "render", {kSpv_render, sizeof(kSpv_render) / sizeof(std::uint32_t)},
-              renderBindings(),
-              sizeof(RenderPush)),
-      misKernel_(context, "render_mis", {kSpv_render_mis, sizeof(kSpv_render_mis) / sizeof(std::uint32_t)},
-                 renderBindings(), sizeof(RenderPush)),
-      srbfKernel_(context, "render_srbf", {kSpv_render_srbf, sizeof(kSpv_render_srbf) / sizeof(std::uint32_t)},
-              renderBindings(),
-              sizeof(RenderPush)),
-      warpKernel_(context, "render_warp", {kSpv_render_warp, sizeof(kSpv_render_warp) / sizeof(std::uint32_t)},
-                  renderBindings(), sizeof(RenderPush)),
-      warpBuildKernel_(context, "render_warp_build",
-                       {kSpv_render_warp_build, sizeof(kSpv_render_warp_build) / sizeof(std::uint32_t)}, renderBindings(),
-                       sizeof(RenderPush)) {
+      kernels_(kKernelCount) {
     const std::uint64_t storageLimit = context.info().maxStorageBufferRange;
     const std::uint64_t pixels = std::uint64_t(scene.camera.width) * std::uint64_t(scene.camera.height);
     if (pixels * sizeof(glm::vec4) > storageLimit) {
@@ -162,6 +188,13 @@ gpu::Buffer Renderer::createAccumulation() const {
     return accum;
 }
 
+gpu::Kernel& Renderer::kernel(std::size_t id) {
+    if (!kernels_[id])
+        kernels_[id] = std::make_unique<gpu::Kernel>(context_, kKernels[id].name, kKernels[id].spirv, renderBindings(),
+                                                     std::uint32_t(sizeof(RenderPush)));
+    return *kernels_[id];
+}
+
 double Renderer::renderPass(gpu::Buffer& accum, const RenderOptions& options, std::uint32_t firstSample,
                             std::uint32_t samples) {
     const scene::Camera& cam = scene_.camera;
@@ -180,8 +213,8 @@ double Renderer::renderPass(gpu::Buffer& accum, const RenderOptions& options, st
     const VkDeviceSize progressBytes = sizeof(ProgressHead) + pixels * sizeof(std::uint32_t);
     if (progress_.size() != progressBytes) progress_ = gpu::Buffer(context_, progressBytes, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
     RenderPush pc = makeRenderPush(scene_, options, firstSample, samples);
-    const bool srbf = options.method == kMethodSrbf && options.aov == kAovNone;
-    const bool warp = srbf && options.srbfTechnique == kSrbfWarp;
+    const KernelId passKernelId = kernelFor(options, pc);
+    const bool warp = passKernelId == kWarpKernel;
     double ms = 0.0;
     if (warp && !(warpBuilt_ && sameWarpInputs(warpBuiltFor_, pc))) {
         const VkDeviceSize bytes = pixels * kWarpStride * sizeof(std::uint32_t);
@@ -192,23 +225,20 @@ double Renderer::renderPass(gpu::Buffer& accum, const RenderOptions& options, st
         if (warpGrids_.size() != bytes) warpGrids_ = gpu::Buffer(context_, bytes, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
         const gpu::Buffer* buffers[] = {&nodes_,  &tris_,       &attrs_, &materials_, &envTexels_, &envmaps_,
                                         &accum,   &dist_,       &brdfTexels_, &lobes_, &progress_, &warpGrids_};
-        ms += warpBuildKernel_.run(buffers, gpu::groupsFor(std::uint64_t(cam.width), kRenderGroupSize),
+        ms += kernel(kWarpBuildKernel).run(buffers, gpu::groupsFor(std::uint64_t(cam.width), kRenderGroupSize),
                                    gpu::groupsFor(std::uint64_t(cam.height), kRenderGroupSize), 1, &pc, sizeof(pc));
         warpBuilt_ = true;
         warpBuiltFor_ = pc;
     }
     const gpu::Buffer* buffers[] = {&nodes_, &tris_, &attrs_, &materials_, &envTexels_, &envmaps_,
                                     &accum,  &dist_, &brdfTexels_, &lobes_, &progress_, &warpGrids_};
-    gpu::Kernel& kernel = warp                                                   ? warpKernel_
-                          : srbf && options.srbfTechnique == kSrbfProducts          ? srbfKernel_
-                          : options.method == kMethodMis && options.aov == kAovNone ? misKernel_
-                                                                                    : kernel_;
+    gpu::Kernel& passKernel = kernel(passKernelId);
     // lavapipe ends a shader invocation's loops after 65,535 iterations in all; the pixels that
     // ran out keep the samples they finished, and dispatching again resumes them (render_body.glsl).
     for (;;) {
         const ProgressHead zero{};
         progress_.upload(&zero, sizeof(zero));
-        ms += kernel.run(buffers, gpu::groupsFor(std::uint64_t(cam.width), kRenderGroupSize),
+        ms += passKernel.run(buffers, gpu::groupsFor(std::uint64_t(cam.width), kRenderGroupSize),
                          gpu::groupsFor(std::uint64_t(cam.height), kRenderGroupSize), 1, &pc, sizeof(pc));
         ProgressHead head;
         progress_.download(&head, sizeof(head));

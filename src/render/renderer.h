@@ -2,6 +2,8 @@
 // The GPU renderer: uploads a prepared scene once, then renders progressive passes.
 #include <cstdint>
 #include <functional>
+#include <memory>
+#include <vector>
 #include <string>
 
 #include "gpu/buffer.h"
@@ -70,11 +72,9 @@ private:
     bool warpBuilt_ = false;  // warpGrids_ holds the grids of the push constants warpBuiltFor_
     RenderPush warpBuiltFor_{};
     std::uint32_t resumedDispatches_ = 0;  // since construction (RenderStats)
-    gpu::Kernel kernel_;      // every other method, AOVs
-    gpu::Kernel misKernel_;   // --method mis
-    gpu::Kernel srbfKernel_;  // --method srbf with the paper's product lobes
-    gpu::Kernel warpKernel_;  // --method srbf --srbf-technique warp
-    gpu::Kernel warpBuildKernel_;  // its per-pixel grids
+    // The render kernels (renderer.cpp's kKernels), each created when a pass first needs it.
+    std::vector<std::unique_ptr<gpu::Kernel>> kernels_;
+    gpu::Kernel& kernel(std::size_t id);
 };
 
 }  // namespace srbf::render
