@@ -94,7 +94,7 @@ Variant makeVariant(const std::string& spec, const render::RenderOptions& base) 
     }
     if (compensated) {
         v.options.misCompensation = *compensated;
-        v.options.srbfCompensation = *compensated ? 1.0f : 0.0f;
+        v.options.srbfCompensation = v.options.warpCompensation = *compensated ? 1.0f : 0.0f;
     }
     if (twoPicks) v.options.risPicks = v.options.srbfPicks = 2;
     v.baseline = name == "mis" || name == "mis-balance";

@@ -51,6 +51,10 @@ void addRenderArgs(CLI::App* cmd, RenderArgs& args, bool withMethod) {
                     "srbf (warp technique): share of its grid's density spread uniformly over the BRDF sampler's cells")
         ->capture_default_str()
         ->check(CLI::Range(0.0f, 1.0f));
+    cmd->add_option("--warp-compensation", args.warpCompensation,
+                    "srbf (warp technique): share of its env samples drawn from the MIS-compensated distributions")
+        ->capture_default_str()
+        ->check(CLI::Range(0.0f, 1.0f));
     cmd->add_option("--ris-target", args.risTarget,
                     "ris: what candidates are resampled by: table (radiance x tabulated rho cos), srbf (radiance x "
                     "fitted lobes) or true (the unshadowed integrand)")
@@ -64,8 +68,8 @@ void addRenderArgs(CLI::App* cmd, RenderArgs& args, bool withMethod) {
         ->capture_default_str()
         ->check(CLI::IsMember({"table", "srbf"}));
     cmd->add_option("--srbf-compensation", args.srbfCompensation,
-                    "srbf (ris, warp techniques): share of the env candidates (ris) or samples (warp) drawn from the "
-                    "MIS-compensated distributions (the rest from the full ones); ris: > 0 also compensates mis at broad points")
+                    "srbf (ris technique): share of the env candidates drawn from the MIS-compensated distributions "
+                    "(the rest from the full ones); > 0 also compensates mis at broad points")
         ->capture_default_str()
         ->check(CLI::Range(0.0f, 1.0f));
     cmd->add_option("--srbf-broad", args.srbfBroad,
@@ -112,6 +116,7 @@ render::RenderOptions renderOptions(const RenderArgs& args) {
     options.misCompensation = args.misCompensation;
     options.srbfTechnique = args.srbfTechnique == "products" ? kSrbfProducts : args.srbfTechnique == "warp" ? kSrbfWarp : kSrbfRis;
     options.warpDefensive = args.warpDefensive;
+    options.warpCompensation = args.warpCompensation;
     options.srbfEnvShare = args.srbfEnvShare;
     options.srbfMinBrdfSharpness = args.srbfMinSharpness;
     options.risCandidates = args.candidates;

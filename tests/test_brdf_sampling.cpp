@@ -368,7 +368,7 @@ INSTANTIATE_TEST_SUITE_P(FullAndCompensated, EnvSampling, ::testing::Bool());
 TEST(WarpSampling, GridThroughTheTableFollowsItsPdf) {
     // The product warp (kSrbfWarp) with a random grid on Cayman's table: warpSample against
     // warpPdf (chi-square over the whole sphere, with the cosine share), and the pdf integrates
-    // to 1; with a tilted shading normal and the grid built at another normal, and without a
+    // to 1, at a tilted shading normal: with and without the grid's defensive share, and with no
     // grid (the material's own sampler).
     const MeasuredMaterial m = load("cayman.brdf");
     std::mt19937 rng(11);
@@ -376,7 +376,6 @@ TEST(WarpSampling, GridThroughTheTableFollowsItsPdf) {
     std::vector<std::uint32_t> cells(kWarpStride);
     SceneView view = m.view;
     view.warp = cells.data();
-    const vec3 nsBuilt = normalize(vec3(0.1f, 0.2f, 1.0f));
     SurfacePoint s{};
     s.ns = s.ng = normalize(vec3(0.15f, 0.25f, 1.0f));
     s.material = 0u;
@@ -387,7 +386,7 @@ TEST(WarpSampling, GridThroughTheTableFollowsItsPdf) {
         float g[kWarpGrid * kWarpGrid];
         // Mostly empty cells and a few bright ones (the light a glossy lobe sees), or all zero.
         for (float& v : g) v = variant == 2 ? 0.0f : u(rng) < 0.7f ? 0.0f : std::pow(10.0f, 3.0f * u(rng));
-        warpStore(view, 0u, g, variant == 0 ? kWarpDefensive : 0.0f, nsBuilt, 0u);
+        warpStore(view, 0u, g, variant == 0 ? kWarpDefensive : 0.0f, 0u);
         const WarpGrid w = warpGridAt(view, 0u, s);
         EXPECT_EQ(w.use, variant != 2);
         const SphereCheck c = checkSphereSampler([&](vec3 d) { return double(warpPdf(view, w, s, m.gpu, own, d)); },

@@ -171,7 +171,7 @@ void checkUnbiased(const std::vector<io::Image>& images, const std::vector<scene
         if (k.picks > 0) options.risPicks = options.srbfPicks = k.picks;
         // The warp technique's env samples all from the compensated distributions: the grid and
         // its cosine share must then cover the dim light alone.
-        if (k.srbfTechnique == kSrbfWarp && k.misCompensation) options.srbfCompensation = 1.0f;
+        if (k.srbfTechnique == kSrbfWarp && k.misCompensation) options.warpCompensation = 1.0f;
         const io::Image img = renderer.render(options);
         const int pixels = img.width * img.height;
         for (int c = 0; c < 3; ++c) {

@@ -541,9 +541,10 @@ SRBF_FN float misWeight(uint heuristic, float pdfA, float pdfB) {
 // to its own shading point's table (its frame, theta_o bin and phi_o), so that the BRDF's lobe
 // is where that point has it, whatever the grid was built at.
 //
-// Layout at warpBase(pixel), uints: material + 1 (0: no grid), the shading normal it was built
-// at (3 floats), then as distribution.glsl's a (G + 1) marginal CDF over rows and each row's
-// (G + 1) conditional CDF (floats).
+// A sample on another material than the grid's uses the material's own sampler.
+//
+// Layout at warpBase(pixel), uints: material + 1 (0: no grid), then as distribution.glsl's a
+// (G + 1) marginal CDF over rows and each row's (G + 1) conditional CDF (floats).
 
 SRBF_FN uint warpBase(uint pixelIndex) { return pixelIndex * kWarpStride; }
 
@@ -560,9 +561,9 @@ SRBF_FN uint warpFindInterval(SCENE_PARAM uint o, float u) {
 }
 
 // Stores a grid at `base` from the integrand g at the cell centres (row-major, rows along the
-// table's marginal), for material `material` at shading normal ns; no grid (material word 0)
-// if g sums to 0 or beyond float range.
-SRBF_FN void warpStore(SCENE_PARAM uint base, float g[kWarpGrid * kWarpGrid], float defensive, vec3 ns, uint material) {
+// table's marginal), for material `material`; no grid (material word 0) if g sums to 0 or
+// beyond float range.
+SRBF_FN void warpStore(SCENE_PARAM uint base, float g[kWarpGrid * kWarpGrid], float defensive, uint material) {
     SCENE_WARP(base) = 0u;
     float total = 0.0f;
     for (uint c = 0u; c < kWarpGrid * kWarpGrid; ++c) total += g[c];
@@ -586,9 +587,6 @@ SRBF_FN void warpStore(SCENE_PARAM uint base, float g[kWarpGrid * kWarpGrid], fl
         cdfM += rowSum;
         SCENE_WARP(marginal + y + 1u) = floatBitsToUint(y + 1u == kWarpGrid ? 1.0f : min(cdfM, 1.0f));
     }
-    SCENE_WARP(base + 1u) = floatBitsToUint(ns.x);
-    SCENE_WARP(base + 2u) = floatBitsToUint(ns.y);
-    SCENE_WARP(base + 3u) = floatBitsToUint(ns.z);
     SCENE_WARP(base) = material + 1u;
 }
 
@@ -627,7 +625,7 @@ SRBF_FN void warpBuild(SCENE_PARAM RenderPush pc, uvec2 pixel, float defensive) 
         }
         g[c] = v;
     }
-    warpStore(SCENE_ARG base, g, defensive, s.ns, s.material);
+    warpStore(SCENE_ARG base, g, defensive, s.material);
 }
 
 // A pixel's grid as a sample reads it.
@@ -639,8 +637,7 @@ struct WarpGrid {
 SRBF_FN WarpGrid warpGridAt(SCENE_PARAM uint pixelIndex, SurfacePoint s) {
     WarpGrid w;
     w.base = warpBase(pixelIndex);
-    vec3 ns = uintBitsToFloat(uvec3(SCENE_WARP(w.base + 1u), SCENE_WARP(w.base + 2u), SCENE_WARP(w.base + 3u)));
-    w.use = SCENE_WARP(w.base) == s.material + 1u && dot(ns, s.ns) >= kWarpMinCos;
+    w.use = SCENE_WARP(w.base) == s.material + 1u;
     return w;
 }
 

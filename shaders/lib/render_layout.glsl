@@ -55,12 +55,12 @@ const uint kSrbfWarp = 2u;      // a per-pixel product grid warping the BRDF tab
 // whose centre saw no light keeps the table's own density.
 const uint kWarpGrid = 8u;
 const uint kWarpCellPoints = 2u;  // the integrand is evaluated at kWarpCellPoints^2 points per cell
-const uint kWarpHeader = 4u;  // material + 1 (0: no grid), the shading normal (3)
+const uint kWarpHeader = 1u;  // material + 1 (0: no grid)
 const uint kWarpStride = kWarpHeader + (kWarpGrid + 1u) * (kWarpGrid + 1u);
 const float kWarpDefensive = 0.1f;
-// A sample uses its pixel's grid only on the grid's material and where its shading normal is
-// within acos(kWarpMinCos) of the one the grid was built at; elsewhere the material's own sampler.
-const float kWarpMinCos = 0.9f;
+// ... and (RenderOptions::warpCompensation, --warp-compensation) this share of its env samples
+// comes from the MIS-compensated distributions: 0 measured best (README).
+const float kWarpCompensation = 0.0f;
 // The default share of kSrbfRis's env candidates drawn from the MIS-compensated distributions,
 // the rest from the full ones: compensated candidates find small bright lamps, full ones keep
 // the sky below the mean covered under a sun (README, measured).

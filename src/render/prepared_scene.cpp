@@ -180,7 +180,7 @@ RenderPush makeRenderPush(const PreparedScene& scene, const RenderOptions& optio
                              glm::floatBitsToUint(options.srbfEnvShare), glm::floatBitsToUint(options.srbfMinBrdfSharpness));
     if (options.method == kMethodSrbf && options.srbfTechnique == kSrbfWarp) {
         pc.options2.w = (pc.options2.w & ~(kFlagMisCompensation | kFlagBroadToMis)) | kFlagWarp;
-        pc.options3 = glm::uvec4(glm::floatBitsToUint(options.srbfCompensation), glm::floatBitsToUint(options.warpDefensive), 0u, 0u);
+        pc.options3 = glm::uvec4(glm::floatBitsToUint(options.warpCompensation), glm::floatBitsToUint(options.warpDefensive), 0u, 0u);
     }
     return pc;
 }

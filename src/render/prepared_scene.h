@@ -58,7 +58,8 @@ struct RenderOptions {
     std::uint32_t srbfProposal = kRisProposalSrbf;           // the share of its env candidates drawn from
     float srbfCompensation = kSrbfCompensation;              // the compensated distributions
     bool srbfBroadToMis = true;  // kSrbfRis: mis where the bin's lobes are broader than srbfMinBrdfSharpness
-    float warpDefensive = kWarpDefensive;  // kSrbfWarp: the uniform share of its grids (srbfCompensation: of its env samples)
+    float warpDefensive = kWarpDefensive;        // kSrbfWarp: the uniform share of its grids
+    float warpCompensation = kWarpCompensation;  // kSrbfWarp: the share of its env samples from the compensated distributions
     std::uint32_t oracleCandidates = kOracleCandidates;  // K of kMethodOracle
 };
 
