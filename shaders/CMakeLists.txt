@@ -4,13 +4,11 @@ srbf_add_shaders(srbf_kernels
   trace_rays.comp
   render.comp
   render_srbf.comp
-  render_warp.comp
   render_cosine.comp
   render_env.comp
   render_brdf.comp
   render_mis.comp
   render_ris.comp
   render_brdf_srbf.comp
-  render_warp_build.comp
   preview_display.comp
 )

@@ -3,5 +3,4 @@
 // kernels of single methods instead where it can).
 #extension GL_GOOGLE_include_directive : require
 #define SRBF_PRODUCTS 0
-#define SRBF_WARP 0
 #include "render_body.glsl"

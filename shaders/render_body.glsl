@@ -1,10 +1,6 @@
-// The body of render.comp, render_srbf.comp and render_warp.comp: one pass of samples per
-// pixel, added to the accumulation buffer; and of render_warp_build.comp (SRBF_WARP_BUILD):
-// kSrbfWarp's grid of every pixel. The includer sets SRBF_PRODUCTS and SRBF_WARP (see
-// lib/integrator.glsl).
-#ifndef SRBF_WARP_BUILD
-#define SRBF_WARP_BUILD 0
-#endif
+// The body of the render kernels (render*.comp): one pass of samples per pixel, added to the
+// accumulation buffer. The includer sets SRBF_PRODUCTS, and SRBF_ONLY_METHOD for a kernel of
+// one method (see lib/integrator.glsl).
 layout(binding = 0) uniform usamplerBuffer uBvhNodes;
 layout(binding = 1) uniform usamplerBuffer uBvhTris;
 layout(binding = 4) uniform samplerBuffer uEnvTexels;
@@ -30,18 +26,10 @@ layout(std430, binding = 6) buffer Accum { vec4 accum[]; };  // rgb sum, number 
 // made no progress at all in this dispatch; the host dispatches the pass again (kFlagResumePass)
 // until every pixel has all its samples.
 layout(std430, binding = 10) buffer Progress { uint incomplete; uint stuck; uint pad0; uint pad1; uint done[]; };
-layout(std430, binding = 11) buffer WarpCells { uint warpCells[]; };  // kWarpStride per pixel (kSrbfWarp)
 #include "lib/integrator.glsl"
 
 layout(local_size_x = 8, local_size_y = 8) in;
 layout(push_constant) uniform Push { RenderPush pc; };
-
-#if SRBF_WARP_BUILD
-void main() {
-    uvec2 pixel = gl_GlobalInvocationID.xy;
-    if (pixel.x < pc.image.x && pixel.y < pc.image.y) warpBuild(pc, pixel, uintBitsToFloat(pc.options3.y));
-}
-#else
 
 void main() {
     uvec2 pixel = gl_GlobalInvocationID.xy;
@@ -62,4 +50,3 @@ void main() {
         accum[i] += sum;
     }
 }
-#endif

@@ -2,6 +2,5 @@
 // Renders one pass of samples per pixel with one method, no AOV (renderer.cpp): the other methods' code drops out.
 #extension GL_GOOGLE_include_directive : require
 #define SRBF_PRODUCTS 0
-#define SRBF_WARP 0
 #define SRBF_ONLY_METHOD kMethodEnv
 #include "render_body.glsl"

@@ -2,6 +2,5 @@
 // Renders one pass of samples per pixel with the SRBF product sampler (--method srbf).
 #extension GL_GOOGLE_include_directive : require
 #define SRBF_PRODUCTS 1
-#define SRBF_WARP 0
 #define SRBF_ONLY_METHOD kMethodSrbf  // only kMethodSrbf, no AOV (renderer.cpp): the other methods' code drops out
 #include "render_body.glsl"

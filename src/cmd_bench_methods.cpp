@@ -79,9 +79,7 @@ Variant makeVariant(const std::string& spec, const render::RenderOptions& base) 
     } else if (name == "srbf") {
         v.options.method = kMethodSrbf;
         v.options.srbfTechnique = kSrbfRis;
-    } else if (name == "srbf-warp") {
-        v.options.method = kMethodSrbf;
-        v.options.srbfTechnique = kSrbfWarp;
+
     } else {
         v.options.method = render::methodFromName(name);
         v.options.heuristic = kHeuristicPower;
@@ -94,7 +92,7 @@ Variant makeVariant(const std::string& spec, const render::RenderOptions& base) 
     }
     if (compensated) {
         v.options.misCompensation = *compensated;
-        v.options.srbfCompensation = v.options.warpCompensation = *compensated ? 1.0f : 0.0f;
+        v.options.srbfCompensation = *compensated ? 1.0f : 0.0f;
     }
     if (twoPicks) v.options.risPicks = v.options.srbfPicks = 2;
     v.baseline = name == "mis" || name == "mis-balance";
@@ -188,12 +186,6 @@ std::string workPerSample(const render::RenderOptions& o, int brdfLobes) {
                       "2 shadow rays, 2 BRDF evaluations, 2 env radiance lookups, 2 env pdfs, 2 x %d lobe evaluations "
                       "(the lobe pdf)",
                       brdfLobes);
-    } else if (o.method == kMethodSrbf && o.srbfTechnique == kSrbfWarp) {
-        std::snprintf(text, sizeof text,
-                      "2 shadow rays, 2 BRDF evaluations, 2 env radiance lookups (with both env pdfs), 2 grid pdfs "
-                      "through the table; once per render and pixel: the grid (%u x %u cells, %u points each: table "
-                      "sample, BRDF evaluation, env radiance)",
-                      kWarpGrid, kWarpGrid, kWarpCellPoints * kWarpCellPoints);
     } else if (o.method == kMethodSrbf) {
         std::snprintf(text, sizeof text,
                       "2 shadow rays, 2 BRDF evaluations, 2 env radiance lookups, 2 env and 2 BRDF pdfs, 2 x %u product "
@@ -251,7 +243,7 @@ void addBenchMethods(CLI::App& app) {
     CLI::App& bench = benchGroup(app);
     struct Args {
         RenderArgs common;
-        std::string methods = "oracle,srbf,srbf-warp,srbf-products,srbf-paper,brdf-srbf,ris,mis,mis-balance,mis+comp,env,brdf";
+        std::string methods = "oracle,srbf,srbf-products,srbf-paper,brdf-srbf,ris,mis,mis-balance,mis+comp,env,brdf";
         std::string spp = "16,64";
         std::string reference, saveReference, csv;
         double scale = 0.5, timeMs = 0.0;
@@ -262,7 +254,7 @@ void addBenchMethods(CLI::App& app) {
     addRenderArgs(cmd, args->common, false);
     cmd->add_option("--methods", args->methods,
                     "Comma-separated: any --method, mis-balance, srbf-products (the paper's product lobes with an env "
-                    "share), srbf-paper (no env share, products everywhere, n = 16), srbf-warp (the product warp); NAME+comp / NAME+nocomp turn MIS "
+                    "share), srbf-paper (no env share, products everywhere, n = 16); NAME+comp / NAME+nocomp turn MIS "
                     "compensation on / off (after an optional +pick2: two picks per sample), NAME:K sets ris/srbf/oracle candidates, NAME@SAMPLER its --sampler; the mis variants are the baselines")
         ->capture_default_str();
     cmd->add_option("--scale", args->scale, "Scale of the scene's image size (aspect kept)")

@@ -42,19 +42,10 @@ void addRenderArgs(CLI::App* cmd, RenderArgs& args, bool withMethod) {
         ->capture_default_str()
         ->check(CLI::Range(2u, kMaxRisCandidates));
     cmd->add_option("--srbf-technique", args.srbfTechnique,
-                    "srbf: ris (candidates resampled by the fitted BRDF lobes x radiance, one shadow ray), products "
-                    "(the paper's: sample the kept product lobes, MIS with BRDF sampling) or warp (a per-pixel grid of "
-                    "the unshadowed product warping BRDF sampling, MIS with env sampling; needs no fits)")
+                    "srbf: ris (candidates resampled by the fitted BRDF lobes x radiance, one shadow ray) or products "
+                    "(the paper's: sample the kept product lobes, MIS with BRDF sampling)")
         ->capture_default_str()
-        ->check(CLI::IsMember({"ris", "products", "warp"}));
-    cmd->add_option("--warp-defensive", args.warpDefensive,
-                    "srbf (warp technique): share of its grid's density spread uniformly over the BRDF sampler's cells")
-        ->capture_default_str()
-        ->check(CLI::Range(0.0f, 1.0f));
-    cmd->add_option("--warp-compensation", args.warpCompensation,
-                    "srbf (warp technique): share of its env samples drawn from the MIS-compensated distributions")
-        ->capture_default_str()
-        ->check(CLI::Range(0.0f, 1.0f));
+        ->check(CLI::IsMember({"ris", "products"}));
     cmd->add_option("--ris-target", args.risTarget,
                     "ris: what candidates are resampled by: table (radiance x tabulated rho cos), srbf (radiance x "
                     "fitted lobes) or true (the unshadowed integrand)")
@@ -114,9 +105,7 @@ render::RenderOptions renderOptions(const RenderArgs& args) {
     options.sampler = render::samplerFromName(args.sampler);
     options.keepProducts = args.keep;
     options.misCompensation = args.misCompensation;
-    options.srbfTechnique = args.srbfTechnique == "products" ? kSrbfProducts : args.srbfTechnique == "warp" ? kSrbfWarp : kSrbfRis;
-    options.warpDefensive = args.warpDefensive;
-    options.warpCompensation = args.warpCompensation;
+    options.srbfTechnique = args.srbfTechnique == "products" ? kSrbfProducts : kSrbfRis;
     options.srbfEnvShare = args.srbfEnvShare;
     options.srbfMinBrdfSharpness = args.srbfMinSharpness;
     options.risCandidates = args.candidates;

@@ -169,9 +169,6 @@ void checkUnbiased(const std::vector<io::Image>& images, const std::vector<scene
                                       .srbfTechnique = k.srbfTechnique, .risTarget = k.target,
                                       .srbfTarget = k.target, .srbfProposal = k.proposal, .oracleCandidates = 32};
         if (k.picks > 0) options.risPicks = options.srbfPicks = k.picks;
-        // The warp technique's env samples all from the compensated distributions: the grid and
-        // its cosine share must then cover the dim light alone.
-        if (k.srbfTechnique == kSrbfWarp && k.misCompensation) options.warpCompensation = 1.0f;
         const io::Image img = renderer.render(options);
         const int pixels = img.width * img.height;
         for (int c = 0; c < 3; ++c) {
@@ -201,8 +198,8 @@ void checkUnbiased(const std::vector<io::Image>& images, const std::vector<scene
 
 // Every pixel is an independent estimate of the same integral (the Sobol' sampler scrambles
 // each pixel independently), so the image mean has a known standard error. |z| <= 4 over the
-// 222 (case, sampler, channel) triples of these three tests fails a correct estimator with
-// probability < 1.5e-2.
+// 198 (case, sampler, channel) triples of these three tests fails a correct estimator with
+// probability < 1.3e-2.
 TEST_F(EstimatorTest, EveryMethodConvergesUnderASmoothSky) {
     const io::Image sky = makeMap(64, 32, [](int x, int y) { return vec3(0.3f + 0.01f * y, 0.4f, 0.5f + 0.005f * x); });
     checkUnbiased({sky}, {{save("sky.exr", sky), test::rotationY(30.0f), 1.0f}},
@@ -213,8 +210,7 @@ TEST_F(EstimatorTest, EveryMethodConvergesUnderASmoothSky) {
                    {"ris", kMethodRis, kHeuristicPower, 16},
                    {"oracle", kMethodOracle, kHeuristicPower, 16},
                    {"srbf", kMethodSrbf, kHeuristicPower, 16},
-                   {"srbf products", kMethodSrbf, kHeuristicPower, 16, kSrbfProducts},
-                   {"srbf warp", kMethodSrbf, kHeuristicPower, 16, kSrbfWarp}});
+                   {"srbf products", kMethodSrbf, kHeuristicPower, 16, kSrbfProducts}});
 }
 
 TEST_F(EstimatorTest, EnvAndMisConvergeUnderASunAndASky) {
@@ -236,8 +232,7 @@ TEST_F(EstimatorTest, EnvAndMisConvergeUnderASunAndASky) {
                    {"brdf-srbf", kMethodBrdfSrbf, kHeuristicPower, SRBF_SPP},
                    {"oracle", kMethodOracle, kHeuristicPower, SRBF_SPP},
                    {"srbf", kMethodSrbf, kHeuristicPower, SRBF_SPP},
-                   {"srbf products", kMethodSrbf, kHeuristicPower, SRBF_SPP, kSrbfProducts},
-                   {"srbf warp", kMethodSrbf, kHeuristicPower, SRBF_SPP, kSrbfWarp}},
+                   {"srbf products", kMethodSrbf, kHeuristicPower, SRBF_SPP, kSrbfProducts}},
                   {}, test::rotationY(-75.0f) * latlongTexelDirection(41, 20, 128, 64));
 }
 
@@ -263,9 +258,7 @@ TEST_F(EstimatorTest, MeasuredGarnetRedConvergesWithEveryMethod) {
                    {"srbf lobes", kMethodSrbf, kHeuristicPower, 128, kSrbfRis, false, kRisTargetSrbf, kRisProposalTable},
                    {"srbf 1 pick", kMethodSrbf, kHeuristicPower, 64, kSrbfRis, false, kRisTargetTrue, kRisProposalSrbf, 1},
                    {"brdf-srbf", kMethodBrdfSrbf, kHeuristicPower, 128},
-                   {"srbf products", kMethodSrbf, kHeuristicPower, 128, kSrbfProducts},
-                   {"srbf warp", kMethodSrbf, kHeuristicPower, 64, kSrbfWarp},
-                   {"srbf warp compensated", kMethodSrbf, kHeuristicPower, 64, kSrbfWarp, true}},
+                   {"srbf products", kMethodSrbf, kHeuristicPower, 128, kSrbfProducts}},
                   std::filesystem::path(SRBF_SCENES) / "brdf" / "garnet_red.brdf",
                   test::rotationY(30.0f) * latlongTexelDirection(23, 10, 64, 32));
 }

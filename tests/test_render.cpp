@@ -150,7 +150,7 @@ TEST_F(RenderTest, GpuMatchesCpuReference) {
                           Case{kMethodSrbf, kSrbfRis, kRisTargetSrbf, kRisProposalTable},
                           Case{kMethodRis, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, false, 2},
                           Case{kMethodSrbf, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, false, 1}, Case{kMethodSrbf, kSrbfProducts},
-                          Case{kMethodBrdfSrbf}, Case{kMethodSrbf, kSrbfWarp},
+                          Case{kMethodBrdfSrbf},
                           Case{kMethodMis, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, false, 0, kSamplerIndependent}}) {
         const std::uint32_t method = tc.method;
         render::RenderOptions options{.method = method, .aov = kAovNone, .spp = spp, .sppPerPass = 2, .sampler = tc.sampler,
@@ -159,17 +159,8 @@ TEST_F(RenderTest, GpuMatchesCpuReference) {
                                       .oracleCandidates = 16};
         if (tc.picks > 0) options.risPicks = options.srbfPicks = tc.picks;
         const io::Image gpuImg = renderer.render(options);
-        SceneView view = prepared.view();
+        const SceneView view = prepared.view();
         const scene::Camera& cam = prepared.camera;
-        std::vector<std::uint32_t> warpCells;
-        if (tc.srbfTechnique == kSrbfWarp) {
-            // The grids of the warp technique, built on the CPU as the GPU builds them before its first pass.
-            warpCells.assign(std::size_t(cam.width) * cam.height * kWarpStride, 0u);
-            view.warp = warpCells.data();
-            const RenderPush pc = render::makeRenderPush(prepared, options, 0, 2);
-            for (int y = 0; y < cam.height; ++y)
-                for (int x = 0; x < cam.width; ++x) warpBuild(view, pc, uvec2(x, y), options.warpDefensive);
-        }
         int differing = 0;
         double worst = 0.0, meanGpu = 0.0, meanCpu = 0.0;
         for (int y = 0; y < cam.height; ++y)
@@ -237,6 +228,34 @@ TEST_F(RenderTest, ImageDoesNotDependOnThePassSize) {
                     stats.resumedDispatches, worst);
         EXPECT_LT(worst, 1e-4) << "method " << method;
     }
+}
+
+TEST_F(RenderTest, SrbfWhereEveryPointIsBroadIsCompensatedMis) {
+    // srbf's ris technique uses compensated mis at broad points (Lambert, or lobes all broader
+    // than --srbf-min-sharpness); where every point of the scene is broad the host runs it as
+    // such: the same image as mis --mis-compensation. With a sharp BRDF lobe in the scene it
+    // resamples, and the image differs.
+    const auto env = writeEnv("broad.exr", 32, 16, [](vec3 d, int, int) {
+        return dot(d, normalize(vec3(1.0f, 1.0f, 0.5f))) > 0.9f ? vec3(20.0f) : vec3(0.3f);
+    });
+    scene::Scene s = sphereScene(env, vec3(0.7f), 16);
+    scene::Material garnet;
+    garnet.name = "garnet";
+    garnet.type = scene::Material::Type::Measured;
+    garnet.file = std::filesystem::path(SRBF_SCENES) / "brdf" / "garnet_red.brdf";
+    s.materials.push_back(garnet);
+    for (std::size_t t = 0; t < s.mesh.material.size(); t += 2) s.mesh.material[t] = 1u;  // half the sphere garnet
+    render::PreparedScene prepared = render::prepareScene(s);
+    // A sharp lobe on the Lambert does not count: the kernel never resamples there.
+    const std::vector<std::vector<render::SrbfLobe>> broad(4, {{vec3(0, 0, 1), 2.0f, vec3(0.2f)}}),
+        sharp(4, {{vec3(0, 0, 1), 500.0f, vec3(0.2f)}});
+    render::setSrbfLobes(prepared, {{vec3(0, 1, 0), 1.0f, vec3(0.3f)}}, {sharp, broad});
+    render::Renderer renderer(test::gpuContext(), prepared);
+    const io::Image mis = renderer.render({.method = kMethodMis, .spp = 8, .misCompensation = true});
+    const io::Image srbf = renderer.render({.method = kMethodSrbf, .spp = 8});
+    EXPECT_EQ(srbf.rgb, mis.rgb);
+    const io::Image resampled = renderer.render({.method = kMethodSrbf, .spp = 8, .srbfMinBrdfSharpness = 1.0f});
+    EXPECT_NE(resampled.rgb, mis.rgb);
 }
 
 TEST(PreparedScene, MaterialsNamingOneFileShareItsTable) {

@@ -27,18 +27,12 @@
 #ifndef SRBF_PRODUCTS
 #define SRBF_PRODUCTS 1
 #endif
-// SRBF_ONLY_METHOD, where an includer defines it (render_srbf.comp and render_warp.comp:
-// kMethodSrbf, render_mis.comp: kMethodMis; renderer.cpp runs each only for its method without
-// an AOV), makes the method and the AOV compile-time constants, so that the compiler drops the
-// other estimators' code: lavapipe runs both sides of a branch under a mask, so that code would
-// otherwise cost every sample (measured, grace 64x64 64 spp, 16 per pass: mis run in the
+// SRBF_ONLY_METHOD, where an includer defines it (render_<method>.comp; renderer.cpp runs each
+// only for its method without an AOV), makes the method and the AOV compile-time constants, so
+// that the compiler drops the other estimators' code: lavapipe runs both sides of a branch under
+// a mask, so that code would otherwise cost every sample (measured, grace 64x64 64 spp, 16 per pass: mis run in the
 // srbf kernel 218-328 ms against 138-177 ms in its own; srbf 253-314 ms with this, 282-331
 // without).
-// SRBF_WARP (default 1) compiles the kSrbfWarp technique in; only render_warp.comp sets it on
-// the GPU, for the same reason as SRBF_PRODUCTS.
-#ifndef SRBF_WARP
-#define SRBF_WARP 1
-#endif
 
 SRBF_BEGIN
 
@@ -52,7 +46,6 @@ struct SceneView {
     const float* dist;
     std::span<const float> brdfTexels;
     const SgLobeGpu* lobes;
-    std::uint32_t* warp = nullptr;  // kSrbfWarp's per-pixel grids (warpBuild writes, kSrbfWarp samples read)
 };
 #define SCENE_PARAM const SceneView &scene,
 #define SCENE_ARG scene,
@@ -63,15 +56,11 @@ struct SceneView {
 #define SCENE_ENVMAP(i) scene.envmaps[i]
 #define SCENE_TRI(i) scene.bvh.tris[i]
 #define SCENE_DIST scene.dist,
-#define SCENE_DIST_AT(i) scene.dist[i]
 #define SCENE_BRDF scene.brdfTexels,
 #define SCENE_LOBE(i) scene.lobes[i]
-#define SCENE_WARP(i) scene.warp[i]
 #else
-#define SCENE_WARP(i) warpCells[i]
 #define SCENE_LOBE(i) lobeFetch(i)
 #define SCENE_DIST
-#define SCENE_DIST_AT(i) dist[i]
 #define SCENE_BRDF
 #define SCENE_PARAM
 #define SCENE_ARG
@@ -525,190 +514,6 @@ SRBF_FN float misWeight(uint heuristic, float pdfA, float pdfB) {
     return heuristic == kHeuristicPower ? 1.0f / (1.0f + r * r) : 1.0f / (1.0f + r);
 }
 
-// ---- product warp (srbf --srbf-technique warp) ---------------------------------------------
-//
-// For each pixel, a kWarpGrid^2 piecewise-constant density over the primary sample space
-// [0,1)^2 of the BRDF table sampler (distSample of the theta_o bin's rho cos distribution),
-// built once (warpBuild) at the shading point of the pixel centre's camera ray from the
-// unshadowed integrand there: cell c holds (1 - defensive) g_c / sum g + defensive / G^2, with
-// g_c = lum(f cos L) / p_table at the cell's centre, the integrand as the table's primary
-// space sees it. A sample picks a point of the grid's density by inversion (a continuous map
-// of its stratified 2D point) and takes it through the table's inversion: a warp, so the
-// points' stratification carries over to directions, where resampling loses it. Its
-// solid-angle pdf is p_grid(u(w)) p_table(w), u(w) the table sampler's inverse. The grid is
-// built before any sample uses it, from the pixel centre alone, so the estimator stays
-// unbiased and the grid is the same at every pass split and on resume. Each sample applies it
-// to its own shading point's table (its frame, theta_o bin and phi_o), so that the BRDF's lobe
-// is where that point has it, whatever the grid was built at.
-//
-// A sample on another material than the grid's uses the material's own sampler.
-//
-// Layout at warpBase(pixel), uints: material + 1 (0: no grid), then as distribution.glsl's a
-// (G + 1) marginal CDF over rows and each row's (G + 1) conditional CDF (floats).
-
-SRBF_FN uint warpBase(uint pixelIndex) { return pixelIndex * kWarpStride; }
-
-// The largest i in [0, kWarpGrid) with cdf[o + i] <= u (distFindInterval on the grid).
-SRBF_FN uint warpFindInterval(SCENE_PARAM uint o, float u) {
-    uint lo = 0u;
-    uint hi = kWarpGrid;
-    while (hi - lo > 1u) {
-        uint mid = (lo + hi) / 2u;
-        if (uintBitsToFloat(SCENE_WARP(o + mid)) <= u) lo = mid;
-        else hi = mid;
-    }
-    return lo;
-}
-
-// Stores a grid at `base` from the integrand g at the cell centres (row-major, rows along the
-// table's marginal), for material `material`; no grid (material word 0) if g sums to 0 or
-// beyond float range.
-SRBF_FN void warpStore(SCENE_PARAM uint base, float g[kWarpGrid * kWarpGrid], float defensive, uint material) {
-    SCENE_WARP(base) = 0u;
-    float total = 0.0f;
-    for (uint c = 0u; c < kWarpGrid * kWarpGrid; ++c) total += g[c];
-    if (!(total > 0.0f && total < 3.0e38f)) return;
-    float uniformShare = defensive / float(kWarpGrid * kWarpGrid);
-    uint marginal = base + kWarpHeader;
-    uint rows = marginal + kWarpGrid + 1u;
-    float cdfM = 0.0f;
-    SCENE_WARP(marginal) = floatBitsToUint(0.0f);
-    for (uint y = 0u; y < kWarpGrid; ++y) {
-        float rowSum = 0.0f;
-        for (uint x = 0u; x < kWarpGrid; ++x) rowSum += (1.0f - defensive) * (g[y * kWarpGrid + x] / total) + uniformShare;
-        uint row = rows + y * (kWarpGrid + 1u);
-        float cdf = 0.0f;
-        SCENE_WARP(row) = floatBitsToUint(0.0f);
-        for (uint x = 0u; x < kWarpGrid; ++x) {
-            float cell = (1.0f - defensive) * (g[y * kWarpGrid + x] / total) + uniformShare;
-            cdf += rowSum > 0.0f ? cell / rowSum : 1.0f / float(kWarpGrid);
-            SCENE_WARP(row + x + 1u) = floatBitsToUint(x + 1u == kWarpGrid ? 1.0f : min(cdf, 1.0f));
-        }
-        cdfM += rowSum;
-        SCENE_WARP(marginal + y + 1u) = floatBitsToUint(y + 1u == kWarpGrid ? 1.0f : min(cdfM, 1.0f));
-    }
-    SCENE_WARP(base) = material + 1u;
-}
-
-// Builds the grid of `pixel` (RenderPush pc of any pass of the render: only the camera and the
-// scene are read). No grid where the centre ray misses, on a Lambert, or where wo is below
-// the shading horizon or the integrand is 0 at every cell centre.
-SRBF_FN void warpBuild(SCENE_PARAM RenderPush pc, uvec2 pixel, float defensive) {
-    uint base = warpBase(pixel.y * pc.image.x + pixel.x);
-    SCENE_WARP(base) = 0u;
-    Ray ray = cameraRay(pc, vec2(pixel) + vec2(0.5f));
-    Hit hit = traceBvh(SCENE_BVH ray, false);
-    if (hit.prim == kNoHit) return;
-    SurfacePoint s = surfacePoint(SCENE_ARG ray, hit);
-    MaterialGpu m = SCENE_MATERIAL(s.material);
-    vec3 wo = frameToLocal(s.ns, -ray.dir);
-    if (m.kind.x == kMaterialLambert || !(wo.z > 0.0f)) return;
-    MaterialSampling ms = materialSampling(m, wo);
-    uint envCount = pc.options.w;
-    float g[kWarpGrid * kWarpGrid];
-    for (uint c = 0u; c < kWarpGrid * kWarpGrid; ++c) {
-        float v = 0.0f;
-        for (uint k = 0u; k < kWarpCellPoints * kWarpCellPoints; ++k) {
-            vec2 u = (vec2(float(c % kWarpGrid), float(c / kWarpGrid)) +
-                      (vec2(float(k % kWarpCellPoints), float(k / kWarpCellPoints)) + vec2(0.5f)) / float(kWarpCellPoints)) /
-                     float(kWarpGrid);
-            float pdfUv;
-            vec2 uv = distSample(SCENE_DIST ms.offset, kBrdfPhiBins, kBrdfThetaBins, u, pdfUv);
-            float phi = kTwoPi * uv.x + ms.phiO;
-            float theta = 0.5f * kPi * uv.y;
-            float st = sin(theta);
-            vec3 wiL = vec3(st * cos(phi), st * sin(phi), cos(theta));
-            vec3 wi = frameToWorld(s.ns, wiL);
-            if (pdfUv > 0.0f && wiL.z > 0.0f && dot(wi, s.ng) > 0.0f)
-                v += luminance(materialEval(SCENE_ARG m, wiL, wo) * envRadiance(SCENE_ARG envCount, wi)) * wiL.z *
-                     (kPi * kPi * st / pdfUv);
-        }
-        g[c] = v;
-    }
-    warpStore(SCENE_ARG base, g, defensive, s.material);
-}
-
-// A pixel's grid as a sample reads it.
-struct WarpGrid {
-    uint base;  // warpBase of the pixel
-    bool use;   // the grid applies to this sample's shading point (else: the material's own sampler)
-};
-
-SRBF_FN WarpGrid warpGridAt(SCENE_PARAM uint pixelIndex, SurfacePoint s) {
-    WarpGrid w;
-    w.base = warpBase(pixelIndex);
-    w.use = SCENE_WARP(w.base) == s.material + 1u;
-    return w;
-}
-
-// The grid's density on the primary square at u.
-SRBF_FN float warpGridPdf(SCENE_PARAM WarpGrid w, vec2 u) {
-    uint marginal = w.base + kWarpHeader;
-    uint x = min(uint(u.x * float(kWarpGrid)), kWarpGrid - 1u);
-    uint y = min(uint(u.y * float(kWarpGrid)), kWarpGrid - 1u);
-    uint row = marginal + kWarpGrid + 1u + y * (kWarpGrid + 1u);
-    return (uintBitsToFloat(SCENE_WARP(marginal + y + 1u)) - uintBitsToFloat(SCENE_WARP(marginal + y))) *
-           (uintBitsToFloat(SCENE_WARP(row + x + 1u)) - uintBitsToFloat(SCENE_WARP(row + x))) * float(kWarpGrid * kWarpGrid);
-}
-
-// Solid-angle pdf of the grid through the table ms at wiL (local frame; w.use).
-SRBF_FN float warpTablePdf(SCENE_PARAM WarpGrid w, MaterialSampling ms, vec3 wl) {
-    float sinThetaI = length(vec2(wl.x, wl.y));
-    if (!(wl.z > 0.0f) || !(sinThetaI > 0.0f)) return 0.0f;
-    float thetaI = atan(sinThetaI, wl.z);
-    float phi = atan(wl.y, wl.x) - ms.phiO;
-    if (phi < 0.0f) phi += kTwoPi;
-    if (phi >= kTwoPi) phi -= kTwoPi;
-    float fx = phi * kInvTwoPi * float(kBrdfPhiBins);
-    float fy = thetaI / (0.5f * kPi) * float(kBrdfThetaBins);
-    uint x = min(uint(fx), kBrdfPhiBins - 1u);
-    uint y = min(uint(fy), kBrdfThetaBins - 1u);
-    uint o = ms.offset;
-    float m0 = SCENE_DIST_AT(o + y);
-    float m1 = SCENE_DIST_AT(o + y + 1u);
-    uint row = o + kBrdfThetaBins + 1u + y * (kBrdfPhiBins + 1u);
-    float c0 = SCENE_DIST_AT(row + x);
-    float c1 = SCENE_DIST_AT(row + x + 1u);
-    float pdfUv = (m1 - m0) * float(kBrdfThetaBins) * (c1 - c0) * float(kBrdfPhiBins);
-    if (!(pdfUv > 0.0f)) return 0.0f;
-    // The table sampler's inverse: the point of the primary square that distSample maps to wi.
-    vec2 u = vec2(c0 + clamp(fx - float(x), 0.0f, 1.0f) * (c1 - c0), m0 + clamp(fy - float(y), 0.0f, 1.0f) * (m1 - m0));
-    return warpGridPdf(SCENE_ARG w, u) * pdfUv / (kPi * kPi * sinThetaI);
-}
-
-// The warp technique's solid-angle pdf at wi (world): with the grid, the grid through the table
-// mixed with a kBrdfDefensive cosine share (as materialSample mixes its table), else
-// materialPdf's.
-SRBF_FN float warpPdf(SCENE_PARAM WarpGrid w, SurfacePoint s, MaterialGpu m, MaterialSampling own, vec3 wi) {
-    vec3 wiL = frameToLocal(s.ns, wi);
-    if (!w.use) return materialPdfAt(SCENE_ARG m, own, wiL);
-    return (1.0f - kBrdfDefensive) * warpTablePdf(SCENE_ARG w, own, wiL) + kBrdfDefensive * pdfCosineHemisphere(wiL.z);
-}
-
-// A direction (world) of the warp technique from u in [0,1)^3: u.x picks the cosine share,
-// u.yz is warped by the grid, then by the table.
-SRBF_FN vec3 warpSample(SCENE_PARAM WarpGrid w, SurfacePoint s, MaterialGpu m, MaterialSampling own, vec3 u) {
-    if (!w.use) return frameToWorld(s.ns, materialSampleAt(SCENE_ARG m, own, u));
-    if (u.x < kBrdfDefensive) return frameToWorld(s.ns, sampleCosineHemisphere(vec2(u.y, u.z)));
-    uint marginal = w.base + kWarpHeader;
-    uint y = warpFindInterval(SCENE_ARG marginal, u.z);
-    float m0 = uintBitsToFloat(SCENE_WARP(marginal + y));
-    float m1 = uintBitsToFloat(SCENE_WARP(marginal + y + 1u));
-    uint row = marginal + kWarpGrid + 1u + y * (kWarpGrid + 1u);
-    uint x = warpFindInterval(SCENE_ARG row, u.y);
-    float c0 = uintBitsToFloat(SCENE_WARP(row + x));
-    float c1 = uintBitsToFloat(SCENE_WARP(row + x + 1u));
-    float dy = m1 > m0 ? clamp((u.z - m0) / (m1 - m0), 0.0f, 1.0f) : 0.5f;
-    float dx = c1 > c0 ? clamp((u.y - c0) / (c1 - c0), 0.0f, 1.0f) : 0.5f;
-    vec2 p = min((vec2(float(x), float(y)) + vec2(dx, dy)) / float(kWarpGrid), vec2(0.99999994f));
-    float pdfUv;
-    vec2 uv = distSample(SCENE_DIST own.offset, kBrdfPhiBins, kBrdfThetaBins, p, pdfUv);
-    float phi = kTwoPi * uv.x + own.phiO;
-    float theta = 0.5f * kPi * uv.y;
-    float st = sin(theta);
-    return frameToWorld(s.ns, vec3(st * cos(phi), st * sin(phi), cos(theta)));
-}
-
 // ---- resampled importance sampling of the unshadowed product (Talbot et al. 2005) ----------
 
 // What a shading point's RIS needs to know of its material.
@@ -1013,38 +818,8 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
                                   pc.options3.x >> 16u);
         result = risSample(SCENE_ARG r, envCount, pc.options3.x & 0xffffu, (pc.options3.y >> 16u) + 1u, stream);
     }
-#if SRBF_WARP
-    if (method == kMethodSrbf && (pc.options2.w & kFlagWarp) != 0u) {
-        // Two techniques, one sample each, MIS: env sampling (a share of its samples, and of its
-        // pdf, from the compensated distributions) and the product warp.
-        float compensatedShare = uintBitsToFloat(pc.options3.x);
-        WarpGrid grid = warpGridAt(SCENE_ARG pixelIndex, s);
-        MaterialSampling own = materialSampling(m, wo);
-        vec3 wi;
-        if (wo.z > 0.0f &&
-            sampleEnvDirection(SCENE_ARG envCount, sample3D(stream, kDimProductChoice).x < compensatedShare, uEnv, wi)) {
-            vec2 pdfs;
-            vec3 L = envRadiancePdfs(SCENE_ARG envCount, wi, pdfs);
-            float pdfE = mix(pdfs.x, pdfs.y, compensatedShare);
-            vec3 wiL = frameToLocal(s.ns, wi);
-            vec3 f = materialEval(SCENE_ARG m, wiL, wo);
-            if (pdfE > 0.0f && wiL.z > 0.0f && dot(wi, s.ng) > 0.0f && (f.x > 0.0f || f.y > 0.0f || f.z > 0.0f) &&
-                !occluded(SCENE_ARG s, wi))
-                result += misWeight(heuristic, pdfE, warpPdf(SCENE_ARG grid, s, m, own, wi)) * f * wiL.z * L / pdfE;
-        }
-        vec3 wb = warpSample(SCENE_ARG grid, s, m, own, sample3D(stream, kDimBrdf));
-        vec3 wbL = frameToLocal(s.ns, wb);
-        float pdfW = warpPdf(SCENE_ARG grid, s, m, own, wb);
-        if (wo.z > 0.0f && wbL.z > 0.0f && pdfW > 0.0f && dot(wb, s.ng) > 0.0f && !occluded(SCENE_ARG s, wb)) {
-            vec2 pdfs;
-            vec3 L = envRadiancePdfs(SCENE_ARG envCount, wb, pdfs);
-            result += misWeight(heuristic, pdfW, mix(pdfs.x, pdfs.y, compensatedShare)) * materialEval(SCENE_ARG m, wbL, wo) *
-                      wbL.z * L / pdfW;
-        }
-    }
-#endif
 #if SRBF_PRODUCTS
-    if (method == kMethodSrbf && (pc.options2.w & kFlagWarp) == 0u) {
+    if (method == kMethodSrbf) {
         float srbfEnvShare = uintBitsToFloat(pc.options3.z);
         // Technique A: the product lobes (with an env share); technique B: BRDF sampling
         // (which keeps a cosine share); one sample each, combined by MIS (eq. 15).

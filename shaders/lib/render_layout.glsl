@@ -35,7 +35,7 @@ const float kRisDefensive = 0.01f;
 const uint kDimCamera = 0u;     // 2D: the position in the pixel
 const uint kDimEnv = 1u;        // env sampling (which map, direction); cosine sampling
 const uint kDimBrdf = 2u;       // BRDF sampling (cosine share or table/lobes, direction)
-const uint kDimProductChoice = 3u;  // srbf products' technique A: env or products (x); warp: full or compensated env (x)
+const uint kDimProductChoice = 3u;  // srbf products' technique A: env or products (x)
 const uint kDimProductLobe = 4u;    // ... its product lobe (which lobe, direction)
 const uint kDimRisPicks = 5u;       // kMethodRis: the uniforms of its first and second pick (2D)
 // kMethodRis: candidate pair j draws its env candidate from kDimRisFirst + 2j, its BRDF one from + 1.
@@ -48,19 +48,6 @@ const uint kOracleCandidates = 64u;
 // kMethodSrbf's techniques (host side: RenderOptions::srbfTechnique).
 const uint kSrbfProducts = 0u;  // the paper's: sample the kept product lobes (eq. 16) + BRDF, MIS
 const uint kSrbfRis = 1u;       // kMethodRis with the fitted lobes as its BRDF proposal (RenderOptions)
-const uint kSrbfWarp = 2u;      // a per-pixel product grid warping the BRDF table sampler + env sampling, MIS
-// kSrbfWarp's grid: kWarpGrid x kWarpGrid cells over the table sampler's primary sample space,
-// stored per pixel in kWarpStride uints (integrator.glsl, warpBuild); by default
-// (RenderOptions::warpDefensive, --warp-defensive) this share of it is uniform, so that a cell
-// whose centre saw no light keeps the table's own density.
-const uint kWarpGrid = 8u;
-const uint kWarpCellPoints = 2u;  // the integrand is evaluated at kWarpCellPoints^2 points per cell
-const uint kWarpHeader = 1u;  // material + 1 (0: no grid)
-const uint kWarpStride = kWarpHeader + (kWarpGrid + 1u) * (kWarpGrid + 1u);
-const float kWarpDefensive = 0.1f;
-// ... and (RenderOptions::warpCompensation, --warp-compensation) this share of its env samples
-// comes from the MIS-compensated distributions: 0 measured best (README).
-const float kWarpCompensation = 0.0f;
 // The default share of kSrbfRis's env candidates drawn from the MIS-compensated distributions,
 // the rest from the full ones: compensated candidates find small bright lamps, full ones keep
 // the sky below the mean covered under a sun (README, measured).
@@ -97,7 +84,6 @@ const uint kFlagMisCompensation = 2u;   // mis, brdf-srbf: env sampling from the
 const uint kFlagNoShadows = 4u;         // env, brdf, mis: no shadow rays (the unshadowed image, for the benchmark)
 const uint kFlagBroadToMis = 8u;        // ris: mis where the BRDF is broad (renderSample; srbf's ris technique)
 const uint kFlagResumePass = 16u;       // the pass's samples resume at each pixel's progress (render_body.glsl)
-const uint kFlagWarp = 32u;             // srbf: the kSrbfWarp technique (else kSrbfProducts; the CPU compiles both)
 const uint kSamplerShift = 8u;          // RenderPush.options2.w >> kSamplerShift & 0xff: kSampler* (rng.glsl)
 const uint kHeuristicBalance = 0u;
 const uint kHeuristicPower = 1u;
@@ -133,8 +119,7 @@ struct RenderPush {
                      // from the compensated distributions) << 16, kRisTarget* | kRisProposal* << 8 |
                      // (picks - 1) << 16;
                      // kMethodSrbf: the float bits of
-                     // its env share and of its minimum BRDF sharpness;
-                     // kSrbfWarp: the float bits of its compensated env share, of its grid's defensive share
+                     // its env share and of its minimum BRDF sharpness
 };
 
 struct MaterialGpu {

@@ -166,6 +166,10 @@ RenderPush makeRenderPush(const PreparedScene& scene, const RenderOptions& optio
         pc.options.x = kMethodRis;
         risTarget = kRisTargetTrue;
         candidates = options.oracleCandidates;
+    } else if (srbfRis && options.srbfBroadToMis && !(scene.brdfLobeMaxSharpness >= options.srbfMinBrdfSharpness)) {
+        // Every shading point of the scene is broad (renderSample's kFlagBroadToMis): the
+        // technique is mis throughout, run as such (in mis's own kernel).
+        pc.options.x = kMethodMis;
     } else if (srbfRis) {
         pc.options.x = kMethodRis;
         risTarget = options.srbfTarget;
@@ -178,10 +182,6 @@ RenderPush makeRenderPush(const PreparedScene& scene, const RenderOptions& optio
     if (srbfRis && options.srbfBroadToMis) pc.options2.w |= kFlagBroadToMis;
     pc.options3 = glm::uvec4(candidates | compensatedEnv << 16u, risTarget | proposal << 8u | (picks - 1u) << 16u,
                              glm::floatBitsToUint(options.srbfEnvShare), glm::floatBitsToUint(options.srbfMinBrdfSharpness));
-    if (options.method == kMethodSrbf && options.srbfTechnique == kSrbfWarp) {
-        pc.options2.w = (pc.options2.w & ~(kFlagMisCompensation | kFlagBroadToMis)) | kFlagWarp;
-        pc.options3 = glm::uvec4(glm::floatBitsToUint(options.warpCompensation), glm::floatBitsToUint(options.warpDefensive), 0u, 0u);
-    }
     return pc;
 }
 
@@ -212,6 +212,7 @@ void setSrbfLobes(PreparedScene& p, const std::vector<SrbfLobe>& envWorld,
         return sgLogIntegralBound(a.rgbLogLum.w, a.axisSharpness.w) > sgLogIntegralBound(b.rgbLogLum.w, b.axisSharpness.w);
     });
     p.envLobeCount = std::uint32_t(envWorld.size());
+    p.brdfLobeMaxSharpness = 0.0f;
     p.srbfLobesSet = true;
     p.envLobesSorted = true;
     for (std::size_t m = 0; m < p.materials.size(); ++m) {
@@ -222,7 +223,11 @@ void setSrbfLobes(PreparedScene& p, const std::vector<SrbfLobe>& envWorld,
         const std::uint32_t first = std::uint32_t(p.lobes.size()) - p.envLobeCount;
         for (const auto& bin : bins) {
             if (bin.size() != perBin) throw std::invalid_argument("setSrbfLobes: theta_o bins with different lobe counts");
-            for (const SrbfLobe& l : bin) p.lobes.push_back(toGpu(l, "BRDF"));
+            for (const SrbfLobe& l : bin) {
+                p.lobes.push_back(toGpu(l, "BRDF"));
+                if (p.materials[m].kind.x != kMaterialLambert && luminance(l.rgb) > 0.0f)
+                    p.brdfLobeMaxSharpness = std::max(p.brdfLobeMaxSharpness, l.sharpness);
+            }
         }
         p.materials[m].srbf = glm::uvec4(first, std::uint32_t(bins.size()), std::uint32_t(perBin), 0u);
     }

@@ -23,6 +23,7 @@ struct PreparedScene {
     std::uint32_t envLobeCount = 0;
     bool envLobesSorted = false;    // in decreasing sgLogIntegralBound (setSrbfLobes sorts them)
     bool srbfLobesSet = false;      // setSrbfLobes was called (a black map has no env lobes)
+    float brdfLobeMaxSharpness = 0.0f;  // the sharpest (non-black) BRDF lobe of the measured materials
     scene::Camera camera;
 
     SceneView view() const {
@@ -44,8 +45,8 @@ struct RenderOptions {
     bool misCompensation = false;  // mis, brdf-srbf, ris: env samples from the compensated distributions
     bool noShadows = false;        // kMethodEnv, kMethodBrdf, kMethodMis: the unshadowed image
     std::uint32_t keepProducts = 8;             // n of kMethodSrbf, at most kMaxKeptProducts
-    // kMethodSrbf: the paper's product lobes (kSrbfProducts), RIS whose target is the fitted
-    // lobes times the radiance (kSrbfRis) or the product warp (kSrbfWarp); the share of env-texel sampling mixed into the
+    // kMethodSrbf: the paper's product lobes (kSrbfProducts) or RIS whose target is the fitted
+    // lobes times the radiance (kSrbfRis); the share of env-texel sampling mixed into the
     // product lobes, and the BRDF sharpness below which no products are formed.
     std::uint32_t srbfTechnique = kSrbfRis;
     float srbfEnvShare = kSrbfEnvShare;
@@ -58,8 +59,6 @@ struct RenderOptions {
     std::uint32_t srbfProposal = kRisProposalSrbf;           // the share of its env candidates drawn from
     float srbfCompensation = kSrbfCompensation;              // the compensated distributions
     bool srbfBroadToMis = true;  // kSrbfRis: mis where the bin's lobes are broader than srbfMinBrdfSharpness
-    float warpDefensive = kWarpDefensive;        // kSrbfWarp: the uniform share of its grids
-    float warpCompensation = kWarpCompensation;  // kSrbfWarp: the share of its env samples from the compensated distributions
     std::uint32_t oracleCandidates = kOracleCandidates;  // K of kMethodOracle
 };
 

@@ -13,8 +13,6 @@
 #include "spv/render_mis.spv.h"
 #include "spv/render_ris.spv.h"
 #include "spv/render_srbf.spv.h"
-#include "spv/render_warp.spv.h"
-#include "spv/render_warp_build.spv.h"
 
 namespace srbf::render {
 
@@ -32,15 +30,15 @@ gpu::Buffer storage(gpu::Context& ctx, const std::vector<T>& items) {
     return gpu::Buffer::storage(ctx, std::span<const T>(items));
 }
 
-// Bindings 0..11 of the render kernels (render_body.glsl), in order.
+// Bindings 0..10 of the render kernels (render_body.glsl), in order.
 std::vector<VkDescriptorType> renderBindings() {
     const VkDescriptorType texel = VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER, storage = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
-    return {texel, texel, storage, storage, texel, storage, storage, storage, storage, texel, storage, storage};
+    return {texel, texel, storage, storage, texel, storage, storage, storage, storage, texel, storage};
 }
 
 // The render kernels (Renderer::kernel): the one for any method and the AOVs, one per method
 // (lavapipe runs both sides of every branch, so a kernel that cannot take the other methods'
-// branches is faster: mis 1.3-1.4x), srbf's techniques, and the warp grids' builder.
+// branches is faster: mis 1.3-1.4x), and srbf's products technique.
 struct KernelSource {
     const char* name;
     std::span<const std::uint32_t> spirv;
@@ -48,17 +46,15 @@ struct KernelSource {
 #define SRBF_KERNEL(name) KernelSource{#name, {kSpv_##name, sizeof(kSpv_##name) / sizeof(std::uint32_t)}}
 const KernelSource kKernels[] = {SRBF_KERNEL(render),      SRBF_KERNEL(render_cosine),    SRBF_KERNEL(render_env),
                                  SRBF_KERNEL(render_brdf), SRBF_KERNEL(render_mis),       SRBF_KERNEL(render_ris),
-                                 SRBF_KERNEL(render_brdf_srbf), SRBF_KERNEL(render_srbf), SRBF_KERNEL(render_warp),
-                                 SRBF_KERNEL(render_warp_build)};
+                                 SRBF_KERNEL(render_brdf_srbf), SRBF_KERNEL(render_srbf)};
 #undef SRBF_KERNEL
 enum KernelId : std::size_t { kAnyKernel, kCosineKernel, kEnvKernel, kBrdfKernel, kMisKernel, kRisKernel, kBrdfSrbfKernel,
-                              kProductsKernel, kWarpKernel, kWarpBuildKernel, kKernelCount };
+                              kProductsKernel, kKernelCount };
 static_assert(std::size(kKernels) == kKernelCount);
 
 // The kernel of a pass with these options and push constants (makeRenderPush's).
 KernelId kernelFor(const RenderOptions& options, const RenderPush& pc) {
     if (options.aov != kAovNone) return kAnyKernel;
-    if (options.method == kMethodSrbf && options.srbfTechnique == kSrbfWarp) return kWarpKernel;
     if (options.method == kMethodSrbf && options.srbfTechnique == kSrbfProducts) return kProductsKernel;
     switch (pc.options.x) {  // the method the kernel runs: the oracle and srbf's ris technique are kMethodRis
         case kMethodCosine: return kCosineKernel;
@@ -69,12 +65,6 @@ KernelId kernelFor(const RenderOptions& options, const RenderPush& pc) {
         case kMethodBrdfSrbf: return kBrdfSrbfKernel;
         default: return kAnyKernel;
     }
-}
-
-// Whether a pass's grids (kSrbfWarp) were built for this camera and defensive share.
-bool sameWarpInputs(const RenderPush& a, const RenderPush& b) {
-    return a.eye == b.eye && a.right == b.right && a.up == b.up && a.forward == b.forward && a.image.x == b.image.x &&
-           a.image.y == b.image.y && a.options3.y == b.options3.y;
 }
 
 // The head of render_body.glsl's Progress buffer (a done count per pixel follows).
@@ -98,7 +88,6 @@ std::uint32_t methodFromName(const std::string& name) {
 }
 
 bool needsSrbfLobes(const RenderOptions& options) {
-    if (options.method == kMethodSrbf && options.srbfTechnique == kSrbfWarp) return false;
     return (options.method == kMethodSrbf || options.method == kMethodBrdfSrbf) && options.aov == kAovNone;
 }
 
@@ -156,7 +145,6 @@ Renderer::Renderer(gpu::Context& context, const PreparedScene& scene)
       dist_(storage(context, scene.dist)),
       brdfTexels_(storage(context, scene.brdfTexels)),
       lobes_(texels(context, scene.lobes, VK_FORMAT_R32G32B32A32_SFLOAT)),  // 2 texels per lobe
-      warpGrids_(context, 16, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT),
       kernels_(kKernelCount) {
     const std::uint64_t storageLimit = context.info().maxStorageBufferRange;
     const std::uint64_t pixels = std::uint64_t(scene.camera.width) * std::uint64_t(scene.camera.height);
@@ -213,33 +201,17 @@ double Renderer::renderPass(gpu::Buffer& accum, const RenderOptions& options, st
     const VkDeviceSize progressBytes = sizeof(ProgressHead) + pixels * sizeof(std::uint32_t);
     if (progress_.size() != progressBytes) progress_ = gpu::Buffer(context_, progressBytes, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
     RenderPush pc = makeRenderPush(scene_, options, firstSample, samples);
-    const KernelId passKernelId = kernelFor(options, pc);
-    const bool warp = passKernelId == kWarpKernel;
-    double ms = 0.0;
-    if (warp && !(warpBuilt_ && sameWarpInputs(warpBuiltFor_, pc))) {
-        const VkDeviceSize bytes = pixels * kWarpStride * sizeof(std::uint32_t);
-        if (bytes > context_.info().maxStorageBufferRange)
-            throw std::runtime_error("--srbf-technique warp needs " + std::to_string(bytes >> 20) +
-                                     " MiB of per-pixel grids for this image, beyond this device's storage buffer range (" +
-                                     std::to_string(context_.info().maxStorageBufferRange >> 20) + " MiB)");
-        if (warpGrids_.size() != bytes) warpGrids_ = gpu::Buffer(context_, bytes, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
-        const gpu::Buffer* buffers[] = {&nodes_,  &tris_,       &attrs_, &materials_, &envTexels_, &envmaps_,
-                                        &accum,   &dist_,       &brdfTexels_, &lobes_, &progress_, &warpGrids_};
-        ms += kernel(kWarpBuildKernel).run(buffers, gpu::groupsFor(std::uint64_t(cam.width), kRenderGroupSize),
-                                   gpu::groupsFor(std::uint64_t(cam.height), kRenderGroupSize), 1, &pc, sizeof(pc));
-        warpBuilt_ = true;
-        warpBuiltFor_ = pc;
-    }
     const gpu::Buffer* buffers[] = {&nodes_, &tris_, &attrs_, &materials_, &envTexels_, &envmaps_,
-                                    &accum,  &dist_, &brdfTexels_, &lobes_, &progress_, &warpGrids_};
-    gpu::Kernel& passKernel = kernel(passKernelId);
+                                    &accum,  &dist_, &brdfTexels_, &lobes_, &progress_};
+    gpu::Kernel& passKernel = kernel(kernelFor(options, pc));
     // lavapipe ends a shader invocation's loops after 65,535 iterations in all; the pixels that
     // ran out keep the samples they finished, and dispatching again resumes them (render_body.glsl).
+    double ms = 0.0;
     for (;;) {
         const ProgressHead zero{};
         progress_.upload(&zero, sizeof(zero));
         ms += passKernel.run(buffers, gpu::groupsFor(std::uint64_t(cam.width), kRenderGroupSize),
-                         gpu::groupsFor(std::uint64_t(cam.height), kRenderGroupSize), 1, &pc, sizeof(pc));
+                             gpu::groupsFor(std::uint64_t(cam.height), kRenderGroupSize), 1, &pc, sizeof(pc));
         ProgressHead head;
         progress_.download(&head, sizeof(head));
         if (head.incomplete == 0) return ms;

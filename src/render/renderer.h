@@ -68,9 +68,6 @@ private:
     const PreparedScene& scene_;
     gpu::Buffer nodes_, tris_, attrs_, materials_, envTexels_, envmaps_, dist_, brdfTexels_, lobes_;
     gpu::Buffer progress_;    // render_body.glsl's Progress, sized to the camera at each pass
-    gpu::Buffer warpGrids_;   // kSrbfWarp's per-pixel grids (a placeholder until a warp pass)
-    bool warpBuilt_ = false;  // warpGrids_ holds the grids of the push constants warpBuiltFor_
-    RenderPush warpBuiltFor_{};
     std::uint32_t resumedDispatches_ = 0;  // since construction (RenderStats)
     // The render kernels (renderer.cpp's kKernels), each created when a pass first needs it.
     std::vector<std::unique_ptr<gpu::Kernel>> kernels_;
