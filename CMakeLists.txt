@@ -15,6 +15,14 @@ if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_L
   add_compile_options(-Wno-restrict)
 endif()
 
+# -DSRBF_SANITIZE=ON: AddressSanitizer and UndefinedBehaviorSanitizer in every target
+# (tools/test_sanitized.sh builds and runs the tests so).
+option(SRBF_SANITIZE "Build with -fsanitize=address,undefined" OFF)
+if(SRBF_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
 # Every dependency is a Debian package; tools/setup.sh installs them.
 find_package(Vulkan REQUIRED COMPONENTS glslangValidator)
 find_package(glm REQUIRED)

@@ -5,10 +5,12 @@
 // (mean and spread over seeds, the reference's noise subtracted), and its efficiency
 // 1 / (relMSE x GPU ms) relative to the best baseline (mis: power or balance heuristic, with or
 // without compensation).
-// --csv writes every run.
+// --csv writes every run, --json the tables and every run, --images the images of the first
+// seed with their error maps (tools/plot_study.py draws figures from these).
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <map>
 #include <optional>
@@ -16,6 +18,8 @@
 #include <string>
 #include <thread>
 #include <vector>
+
+#include <nlohmann/json.hpp>
 
 #include "bench/machine.h"
 #include "commands.h"
@@ -245,7 +249,7 @@ void addBenchMethods(CLI::App& app) {
         RenderArgs common;
         std::string methods = "oracle,srbf,srbf-products,srbf-paper,brdf-srbf,ris,mis,mis-balance,mis+comp,env,brdf";
         std::string spp = "16,64";
-        std::string reference, saveReference, csv;
+        std::string reference, saveReference, csv, json, images;
         double scale = 0.5, timeMs = 0.0;
         std::uint32_t seeds = 3, referenceSpp = 2048, sppPerPass = 4;
     };
@@ -275,6 +279,11 @@ void addBenchMethods(CLI::App& app) {
         ->capture_default_str()
         ->check(CLI::Range(1u, 4096u));
     cmd->add_option("--csv", args->csv, "Write every run (method, mode, seed, spp, times, errors) to this CSV file");
+    cmd->add_option("--json", args->json, "Write the machine, the reference, the tables and every run to this JSON file");
+    cmd->add_option("--images", args->images,
+                    "Write to this folder the reference and, per method, the first seed's image at equal time (else at "
+                    "the largest spp level) as EXR and PNG, and its relMSE per pixel as a PNG (log scale, 1e-4 black "
+                    "to 1 white)");
     cmd->callback([args] {
         const RenderArgs& common = args->common;
         render::RenderOptions base = renderOptions(common);
@@ -375,6 +384,7 @@ void addBenchMethods(CLI::App& app) {
             std::printf("  %-16s per sample: %s\n", v.name.c_str(), workPerSample(v.options, common.fit.brdfLobes).c_str());
 
         std::vector<Run> runs;
+        std::map<std::string, io::Image> firstSeedImages;  // per method: equal time if run, else the largest level
         // One render of a variant: `spp` samples, or (budgetMs > 0) as many as fit in that GPU time.
         auto measureRun = [&](const Variant& v, const char* mode, std::uint32_t seed, std::uint32_t spp, double budgetMs) {
             render::RenderOptions o = v.options;
@@ -384,6 +394,7 @@ void addBenchMethods(CLI::App& app) {
             render::RenderStats st;
             const io::Image image = renderer.render(o, &st);
             runs.push_back(Run{v.name, mode, seed, st.spp, st.gpuMs, st.wallMs, measure(image, ref.mean, shadow)});
+            if (seed == 1 && (budgetMs > 0.0 || spp == levels.back())) firstSeedImages[v.name] = image;
         };
         for (std::uint32_t seed = 1; seed <= args->seeds; ++seed)
             for (std::uint32_t spp : levels)
@@ -405,6 +416,7 @@ void addBenchMethods(CLI::App& app) {
             for (std::uint32_t seed = 1; seed <= args->seeds; ++seed)
                 for (const Variant& v : variants) measureRun(v, "time", seed, 1, budget);
 
+        nlohmann::json tables = nlohmann::json::array();
         auto table = [&](const std::string& mode, std::uint32_t spp) {
             std::map<std::string, Summary> sums;
             double best = 0.0;  // the best baseline's relMSE x ms
@@ -426,6 +438,7 @@ void addBenchMethods(CLI::App& app) {
             std::printf("  %-16s %8s %10s %11s %10s %9s %10s %9s %9s\n", "method", "spp", "GPU ms", "relMSE", "+-sd",
                         "relMSE/b", "efficiency", "shadow/b", "worst.1%");
             const Summary* b = bestName.empty() ? nullptr : &sums[bestName];
+            nlohmann::json rows = nlohmann::json::array();
             for (const Variant& v : variants) {
                 const Summary& s = sums[v.name];
                 const double ratio = b ? s.relMse / b->relMse : 0.0;
@@ -434,7 +447,14 @@ void addBenchMethods(CLI::App& app) {
                 std::printf("  %-16s %8.1f %10.1f %11.4g %10.2g %9.3f %10.3f %9.3f %9.3f%s\n", v.name.c_str(), s.spp,
                             s.gpuMs, s.relMse, s.spread, ratio, eff, shadowRatio, s.worstShare,
                             s.nonFinite ? ("  " + std::to_string(s.nonFinite) + " non-finite pixels").c_str() : "");
+                rows.push_back({{"method", v.name}, {"spp", s.spp}, {"gpu_ms", s.gpuMs}, {"relmse", s.relMse},
+                                {"relmse_sd", s.spread}, {"relmse_over_baseline", ratio}, {"efficiency", eff},
+                                {"shadow_relmse_over_baseline", shadowRatio}, {"worst_0.1pct_share", s.worstShare},
+                                {"nonfinite_pixels", s.nonFinite}});
             }
+            tables.push_back({{"mode", mode}, {"spp", mode == "spp" ? nlohmann::json(spp) : nlohmann::json()},
+                              {"gpu_ms_budget", mode == "time" ? nlohmann::json(budget) : nlohmann::json()},
+                              {"baseline", bestName}, {"rows", rows}});
         };
         for (std::uint32_t spp : levels) table("spp", spp);
         if (budget > 0.0) table("time", 0);
@@ -450,6 +470,50 @@ void addBenchMethods(CLI::App& app) {
                     << r.err.maxAbs << ',' << r.err.worstShare << ',' << r.err.shadowRelMse << ',' << r.err.nonFinite << '\n';
             if (!csv) throw std::runtime_error(args->csv + ": could not write");
             std::printf("wrote %s\n", args->csv.c_str());
+        }
+        if (!args->json.empty()) {
+            nlohmann::json runList = nlohmann::json::array();
+            for (const Run& r : runs)
+                runList.push_back({{"method", r.method}, {"mode", r.mode}, {"seed", r.seed}, {"spp", r.spp},
+                                   {"gpu_ms", r.gpuMs}, {"wall_ms", r.wallMs}, {"relmse", r.err.relMse},
+                                   {"relmse_minus_ref_noise", r.err.relMse - ref.noiseRelMse}, {"rmse", r.err.rmse},
+                                   {"max_abs", r.err.maxAbs}, {"worst_0.1pct_share", r.err.worstShare},
+                                   {"shadow_relmse", r.err.shadowRelMse}, {"nonfinite_pixels", r.err.nonFinite}});
+            nlohmann::json methods = nlohmann::json::array();
+            for (const Variant& v : variants)
+                methods.push_back({{"name", v.name}, {"baseline", v.baseline},
+                                   {"work_per_sample", workPerSample(v.options, common.fit.brdfLobes)}});
+            const nlohmann::json j = {
+                {"machine", {{"cpu", bench::cpuModel()}, {"hardware_threads", std::thread::hardware_concurrency()},
+                             {"device", context.info().name}, {"driver", context.info().driver}}},
+                {"scene", common.scene}, {"width", cam.width}, {"height", cam.height}, {"seeds", args->seeds},
+                {"spp_per_pass", args->sppPerPass},
+                {"reference", {{"files", args->reference}, {"spp", args->reference.empty() ? args->referenceSpp : 0u},
+                               {"noise_relmse", ref.noiseRelMse}}},
+                {"deep_shadow_pixels", shadowPixels}, {"methods", methods}, {"tables", tables}, {"runs", runList}};
+            std::ofstream out(args->json);
+            out << j.dump(1) << '\n';
+            if (!out) throw std::runtime_error(args->json + ": could not write");
+            std::printf("wrote %s\n", args->json.c_str());
+        }
+        if (!args->images.empty()) {
+            const std::filesystem::path dir = args->images;
+            std::filesystem::create_directories(dir);
+            auto save = [&](const std::string& name, const io::Image& image) {
+                io::writeExr(dir / (name + ".exr"), image);
+                io::writePngPreview(dir / (name + ".png"), image);
+            };
+            save("reference", ref.mean);
+            for (const auto& [name, image] : firstSeedImages) {
+                save(name, image);
+                io::Image error = io::relMseMap(image, ref.mean);
+                for (float& e : error.rgb)  // log10 relMSE from -4 (black) to 0 (white), as linear grey
+                    e = std::isfinite(e) ? std::clamp((std::log10(std::max(e, 1e-30f)) + 4.0f) / 4.0f, 0.0f, 1.0f) : 1.0f;
+                // writePngPreview encodes sRGB: decode first, so that the grey steps are even in log relMSE.
+                for (float& e : error.rgb) e = e <= 0.04045f ? e / 12.92f : std::pow((e + 0.055f) / 1.055f, 2.4f);
+                io::writePngPreview(dir / (name + "_error.png"), error);
+            }
+            std::printf("wrote the images to %s\n", dir.c_str());
         }
     });
 }

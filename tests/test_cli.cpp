@@ -301,9 +301,10 @@ TEST(Cli, BenchMethodsKeepsTheAspectAndWritesEveryRun) {
     // then 2 methods x 2 seeds at equal time: 12 CSV rows after the header.
     const fs::path dir = scratch();
     const fs::path scene = writeScene(dir);
-    const fs::path csv = dir / "runs.csv";
+    const fs::path csv = dir / "runs.csv", json = dir / "study.json", images = dir / "images";
     const Result r = runSrbf({"bench", "methods", scene.string(), "--methods", "mis,ris:4", "--spp", "2,4", "--seeds",
-                              "2", "--scale", "0.5", "--reference-spp", "32", "--csv", csv.string()},
+                              "2", "--scale", "0.5", "--reference-spp", "32", "--csv", csv.string(), "--json",
+                              json.string(), "--images", images.string()},
                              dir);
     ASSERT_EQ(r.rc, 0) << r.err;
     EXPECT_NE(r.out.find("at 12x8"), std::string::npos) << r.out;
@@ -320,6 +321,37 @@ TEST(Cli, BenchMethodsKeepsTheAspectAndWritesEveryRun) {
     }
     EXPECT_EQ(rows, 12);
     EXPECT_EQ(timeRows, 4);
+
+    // The JSON holds the same runs, and tables whose relMSE is their runs' mean with the
+    // reference's noise subtracted.
+    const auto j = nlohmann::json::parse(readText(json));
+    EXPECT_EQ(j.at("width").get<int>(), 12);
+    EXPECT_EQ(j.at("height").get<int>(), 8);
+    ASSERT_EQ(j.at("runs").size(), 12u);
+    ASSERT_EQ(j.at("tables").size(), 3u);  // 2 and 4 spp, equal time
+    for (const auto& t : j.at("tables")) {
+        ASSERT_EQ(t.at("rows").size(), 2u);
+        for (const auto& row : t.at("rows")) {
+            double sum = 0.0;
+            int n = 0;
+            for (const auto& run : j.at("runs"))
+                if (run.at("method") == row.at("method") && run.at("mode") == t.at("mode") &&
+                    (t.at("mode") == "time" || run.at("spp") == t.at("spp"))) {
+                    sum += run.at("relmse_minus_ref_noise").get<double>();
+                    ++n;
+                }
+            EXPECT_EQ(n, 2) << t.dump();
+            EXPECT_NEAR(row.at("relmse").get<double>(), sum / n, 1e-9 * std::abs(sum)) << t.dump();
+        }
+    }
+    // The images of the first seed (equal time) with their error maps, and the reference.
+    for (const char* name : {"reference", "mis", "ris:4"}) {
+        const Image img = srbf::io::readImage(images / (std::string(name) + ".exr"));
+        EXPECT_EQ(img.width, 12) << name;
+        EXPECT_TRUE(fs::exists(images / (std::string(name) + ".png"))) << name;
+    }
+    EXPECT_TRUE(fs::exists(images / "mis_error.png"));
+    EXPECT_TRUE(fs::exists(images / "ris:4_error.png"));
 }
 
 TEST(Cli, OutputsNeverReplaceInputsAndComeAsOneUnit) {

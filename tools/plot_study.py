@@ -1,15 +1,22 @@
 #!/usr/bin/python3
-"""Figures from `srbf bench methods --csv` files, redrawn without re-rendering.
+"""Figures from `srbf bench methods --csv` files and `--images` folders, redrawn without
+re-rendering.
 
 Usage: /usr/bin/python3 tools/plot_study.py OUT_DIR RUNS.csv [RUNS.csv ...]
+       /usr/bin/python3 tools/plot_study.py OUT_DIR --images IMAGES_DIR [--crop X,Y,W,H]
 
 Per scene in the CSV files, OUT_DIR/<scene>.png (and .pdf) holds:
   - relMSE against spp (log-log; the mean over seeds, the band their min..max),
   - relMSE against GPU time (log-log; the same runs),
   - equal-time efficiency (1 / (relMSE x GPU ms)) relative to the best baseline method (the
     mis variants), one bar per method.
-relMSE is the column with the reference's own noise subtracted. Needs matplotlib from
-Debian (apt-get install python3-matplotlib).
+relMSE is the column with the reference's own noise subtracted.
+
+With --images, OUT_DIR/<IMAGES_DIR's name>_images.png (and .pdf) shows the reference and each
+method's image (the bench's first seed, at equal time), each with its relMSE map below it
+(log scale, 1e-4 black to 1 white); --crop marks a region of the image (pixels, from the top
+left) and adds it enlarged as an inset. Needs matplotlib from Debian
+(apt-get install python3-matplotlib).
 """
 import collections
 import csv
@@ -20,6 +27,7 @@ import sys
 import matplotlib
 
 matplotlib.use("Agg")
+import matplotlib.patches  # noqa: E402
 import matplotlib.pyplot as plt  # noqa: E402
 
 BASELINES = ("mis", "mis-balance", "mis+comp")
@@ -95,11 +103,57 @@ def plot_scene(scene, rows, out_dir):
     return stem + ".png"
 
 
+def plot_images(images_dir, crop, out_dir):
+    names = sorted(f[:-4] for f in os.listdir(images_dir) if f.endswith(".png") and not f.endswith("_error.png"))
+    names = ["reference"] + [n for n in names if n != "reference"]
+    fig, axes = plt.subplots(2, len(names), figsize=(3 * len(names), 6.4), squeeze=False)
+    for k, name in enumerate(names):
+        image = plt.imread(os.path.join(images_dir, name + ".png"))
+        top = axes[0][k]
+        top.imshow(image)
+        top.set_title(name, fontsize=9)
+        if crop:
+            x, y, w, h = crop
+            top.add_patch(matplotlib.patches.Rectangle((x - 0.5, y - 0.5), w, h, fill=False, color="yellow", lw=1))
+            inset = top.inset_axes([0.6, 0.0, 0.4, 0.4])
+            inset.imshow(image[y:y + h, x:x + w], interpolation="nearest")
+            inset.set_xticks([])
+            inset.set_yticks([])
+            for spine in inset.spines.values():
+                spine.set_color("yellow")
+        error = os.path.join(images_dir, name + "_error.png")
+        if os.path.exists(error):
+            axes[1][k].imshow(plt.imread(error), interpolation="nearest")
+            axes[1][k].set_title("relMSE per pixel, 1e-4 to 1 (log)", fontsize=7)
+        else:
+            axes[1][k].set_axis_off()
+        for a in (top, axes[1][k]):
+            a.set_xticks([])
+            a.set_yticks([])
+    fig.tight_layout()
+    stem = os.path.join(out_dir, os.path.basename(os.path.normpath(images_dir)) + "_images")
+    for ext in ("png", "pdf"):
+        fig.savefig(f"{stem}.{ext}", dpi=120)
+    plt.close(fig)
+    return stem + ".png"
+
+
 def main(argv):
     if len(argv) < 3:
         sys.stderr.write(__doc__)
         return 2
     out_dir, paths = argv[1], argv[2:]
+    if paths[0] == "--images":
+        if len(paths) not in (2, 4) or (len(paths) == 4 and paths[2] != "--crop"):
+            sys.stderr.write(__doc__)
+            return 2
+        crop = [int(v) for v in paths[3].split(",")] if len(paths) == 4 else None
+        if crop is not None and (len(crop) != 4 or min(crop) < 0 or crop[2] == 0 or crop[3] == 0):
+            sys.stderr.write("plot_study: --crop takes X,Y,W,H (pixels, W and H positive)\n")
+            return 2
+        os.makedirs(out_dir, exist_ok=True)
+        print("wrote", plot_images(paths[1], crop, out_dir))
+        return 0
     os.makedirs(out_dir, exist_ok=True)
     for scene, rows in load(paths).items():
         bad = [r for r in rows if not math.isfinite(float(r["relmse_minus_ref_noise"]))]
