@@ -1,10 +1,12 @@
 find_package(GTest REQUIRED)
 
-# srbf_test(<name> SOURCES ... LIBS ...): one GoogleTest binary per area, one CTest entry.
-# Tests get SRBF_EXE (the command under test), SRBF_SCENES (the bundled data) and
-# SRBF_TMP (a scratch folder inside the build tree).
+# srbf_test(<name> SOURCES ... LIBS ... LABELS ...): one GoogleTest binary per area, one CTest
+# entry. Tests get SRBF_EXE (the command under test), SRBF_SCENES (the bundled data) and
+# SRBF_TMP (a scratch folder inside the build tree). Labels (`ctest -L LABEL`): unit (CPU only),
+# gpu (runs Vulkan kernels), cli (runs the srbf command), statistical (Monte Carlo
+# tests with a stated false-failure probability).
 function(srbf_test name)
-  cmake_parse_arguments(T "" "TIMEOUT" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(T "" "TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE GTest::gtest GTest::gtest_main ${T_LIBS})
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
@@ -16,21 +18,21 @@ function(srbf_test name)
   if(NOT T_TIMEOUT)
     set(T_TIMEOUT 600)
   endif()
-  set_tests_properties(${name} PROPERTIES TIMEOUT ${T_TIMEOUT})
+  set_tests_properties(${name} PROPERTIES TIMEOUT ${T_TIMEOUT} LABELS "${T_LABELS}")
 endfunction()
 
-srbf_test(test_sg       SOURCES test_sg.cpp       LIBS srbf_shared)
-srbf_test(test_gpu      SOURCES test_gpu.cpp      LIBS srbf_gpu)
-srbf_test(test_io       SOURCES test_io.cpp       LIBS srbf_io ${STB_LIBRARY})
-srbf_test(test_cli      SOURCES test_cli.cpp      LIBS srbf_io nlohmann_json::nlohmann_json)
+srbf_test(test_sg       SOURCES test_sg.cpp       LIBS srbf_shared LABELS unit)
+srbf_test(test_gpu      SOURCES test_gpu.cpp      LIBS srbf_gpu LABELS gpu)
+srbf_test(test_io       SOURCES test_io.cpp       LIBS srbf_io ${STB_LIBRARY} LABELS unit)
+srbf_test(test_cli      SOURCES test_cli.cpp      LIBS srbf_io nlohmann_json::nlohmann_json LABELS cli gpu)
 add_dependencies(test_cli srbf)
-srbf_test(test_preview   SOURCES test_preview.cpp  LIBS srbf_preview TIMEOUT 300)
+srbf_test(test_preview   SOURCES test_preview.cpp  LIBS srbf_preview TIMEOUT 300 LABELS gpu cli)
 add_dependencies(test_preview srbf)
-srbf_test(test_fit      SOURCES test_fit.cpp      LIBS srbf_fit)
-srbf_test(test_brdf     SOURCES test_brdf.cpp     LIBS srbf_io srbf_fit)
-srbf_test(test_trace    SOURCES test_trace.cpp    LIBS srbf_gpu srbf_accel srbf_scene)
-srbf_test(test_scene    SOURCES test_scene.cpp    LIBS srbf_scene nlohmann_json::nlohmann_json)
-srbf_test(test_render   SOURCES test_render.cpp   LIBS srbf_render)
-srbf_test(test_estimators SOURCES test_estimators.cpp LIBS srbf_render)
-srbf_test(test_brdf_sampling SOURCES test_brdf_sampling.cpp LIBS srbf_render)
-srbf_test(test_brdf_fit SOURCES test_brdf_fit.cpp LIBS srbf_fit srbf_io)
+srbf_test(test_fit      SOURCES test_fit.cpp      LIBS srbf_fit LABELS unit)
+srbf_test(test_brdf     SOURCES test_brdf.cpp     LIBS srbf_io srbf_fit LABELS unit)
+srbf_test(test_trace    SOURCES test_trace.cpp    LIBS srbf_gpu srbf_accel srbf_scene LABELS gpu)
+srbf_test(test_scene    SOURCES test_scene.cpp    LIBS srbf_scene nlohmann_json::nlohmann_json LABELS unit)
+srbf_test(test_render   SOURCES test_render.cpp   LIBS srbf_render LABELS gpu)
+srbf_test(test_estimators SOURCES test_estimators.cpp LIBS srbf_render LABELS gpu statistical)
+srbf_test(test_brdf_sampling SOURCES test_brdf_sampling.cpp LIBS srbf_render LABELS unit statistical)
+srbf_test(test_brdf_fit SOURCES test_brdf_fit.cpp LIBS srbf_fit srbf_io LABELS unit)
