@@ -195,10 +195,7 @@ void addRender(CLI::App& app) {
             });
         io::writeFilesTogether(files);
         for (const auto& f : files) std::printf("wrote %s\n", f.first.string().c_str());
-        if (stopRequested) {
-            std::fflush(stdout);
-            std::exit(128 + int(stopRequested));
-        }
+        if (stopRequested) throw ExitStatus{128 + int(stopRequested)};
     });
 }
 

@@ -5,6 +5,12 @@
 
 namespace srbf::cli {
 
+// Thrown by a callback that has finished its work to exit with `code` (not an error): the stack
+// unwinds first, so that the Vulkan device and every file are closed as on a normal return.
+struct ExitStatus {
+    int code;
+};
+
 void addInfo(CLI::App& app);
 void addCompare(CLI::App& app);
 void addRender(CLI::App& app);

@@ -36,6 +36,8 @@ int main(int argc, char** argv) {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
         return app.exit(e);
+    } catch (const srbf::cli::ExitStatus& e) {
+        return e.code;
     } catch (const std::bad_alloc&) {
         std::fprintf(stderr, "srbf: error: out of memory (the scene, the image size or the sample counts need more "
                              "than this machine has)\n");
