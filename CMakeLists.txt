@@ -22,6 +22,13 @@ if(SRBF_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
+# -DSRBF_LIBFUZZER=ON (clang only: CXX=clang++): the readers' fuzz targets (tests/test_fuzz.cpp)
+# as libFuzzer binaries, everything instrumented for coverage and with ASan and UBSan.
+option(SRBF_LIBFUZZER "Build tests/test_fuzz.cpp's targets as libFuzzer binaries (clang)" OFF)
+if(SRBF_LIBFUZZER)
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 # Every dependency is a Debian package; tools/setup.sh installs them.
 find_package(Vulkan REQUIRED COMPONENTS glslangValidator)

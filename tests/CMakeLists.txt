@@ -36,3 +36,16 @@ srbf_test(test_render   SOURCES test_render.cpp   LIBS srbf_render LABELS gpu)
 srbf_test(test_estimators SOURCES test_estimators.cpp LIBS srbf_render LABELS gpu statistical)
 srbf_test(test_brdf_sampling SOURCES test_brdf_sampling.cpp LIBS srbf_render LABELS unit statistical)
 srbf_test(test_brdf_fit SOURCES test_brdf_fit.cpp LIBS srbf_fit srbf_io LABELS unit)
+srbf_test(test_fuzz SOURCES test_fuzz.cpp LIBS srbf_scene srbf_io srbf_fit LABELS unit fuzz)
+
+# -DSRBF_LIBFUZZER=ON (top-level CMakeLists.txt): one libFuzzer binary per target, fuzz_<target>;
+# run e.g. `build-fuzz/tests/fuzz_scene -max_total_time=600 CORPUS_DIR`.
+if(SRBF_LIBFUZZER)
+  foreach(target scene gltf exr hdr cornell env_lobes)
+    add_executable(fuzz_${target} test_fuzz.cpp)
+    target_link_libraries(fuzz_${target} PRIVATE srbf_scene srbf_io srbf_fit)
+    target_compile_definitions(fuzz_${target} PRIVATE SRBF_LIBFUZZER SRBF_FUZZ_TARGET="${target}"
+      SRBF_SCENES="${CMAKE_SOURCE_DIR}/scenes" SRBF_TMP="${CMAKE_CURRENT_BINARY_DIR}/tmp_fuzz_${target}")
+    target_link_options(fuzz_${target} PRIVATE -fsanitize=fuzzer)
+  endforeach()
+endif()

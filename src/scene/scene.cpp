@@ -214,7 +214,8 @@ private:
     }
 
     void checkKeys(const json& obj, const std::string& path, std::initializer_list<const char*> allowed) const {
-        for (const auto& [k, v] : obj.items()) {
+        for (const auto& item : obj.items()) {
+            const std::string& k = item.key();  // (clang 14 cannot capture a structured binding)
             if (std::none_of(allowed.begin(), allowed.end(), [&](const char* a) { return k == a; })) {
                 std::string list;
                 for (const char* a : allowed) list += (list.empty() ? "" : ", ") + std::string(a);

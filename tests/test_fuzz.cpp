@@ -1,0 +1,257 @@
+// Mutation fuzzing of every input reader: scene JSON, glTF, EXR, Radiance .hdr, Cornell .brdf
+// and env lobe files. Each target starts from a small valid input made here (or cut from a
+// bundled file), applies random mutations (bit flips, special bytes and numbers, deletions,
+// duplications, truncation, splices) and reads the result: a reader may refuse the input with
+// an exception, but must not crash, hang or touch memory it does not own. Under
+// tools/test_sanitized.sh (ASan, UBSan) every access is checked; elsewhere a crash fails the
+// test. SRBF_FUZZ_ITERATIONS (default 2000) sets the mutations per target.
+//
+// Built with clang and -DSRBF_LIBFUZZER=ON, the same targets are libFuzzer entry points
+// instead (one binary per target, fuzz_<target>; see tests/CMakeLists.txt).
+#include <algorithm>
+#include <cstdint>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <exception>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <random>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <glm/glm.hpp>
+
+#include "fit/lobe_file.h"
+#include "io/brdf.h"
+#include "io/image.h"
+#include "scene/gltf.h"
+#include "scene/scene.h"
+
+#ifndef SRBF_LIBFUZZER
+#include <gtest/gtest.h>
+#endif
+
+namespace fs = std::filesystem;
+using Bytes = std::vector<std::uint8_t>;
+
+namespace {
+
+fs::path fuzzDir() {
+    const fs::path d = fs::path(SRBF_TMP) / "fuzz";
+    fs::create_directories(d);
+    return d;
+}
+
+void writeBytes(const fs::path& p, const Bytes& b) {
+    std::ofstream f(p, std::ios::binary | std::ios::trunc);
+    f.write(reinterpret_cast<const char*>(b.data()), std::streamsize(b.size()));
+}
+
+Bytes readBytes(const fs::path& p) {
+    std::ifstream f(p, std::ios::binary);
+    return Bytes(std::istreambuf_iterator<char>(f), {});
+}
+
+Bytes text(const std::string& s) { return Bytes(s.begin(), s.end()); }
+
+std::string base64(const Bytes& b) {
+    static const char* k = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    std::string out;
+    for (std::size_t i = 0; i < b.size(); i += 3) {
+        const std::uint32_t v = std::uint32_t(b[i]) << 16 | (i + 1 < b.size() ? std::uint32_t(b[i + 1]) << 8 : 0u) |
+                                (i + 2 < b.size() ? std::uint32_t(b[i + 2]) : 0u);
+        out += k[v >> 18 & 63];
+        out += k[v >> 12 & 63];
+        out += i + 1 < b.size() ? k[v >> 6 & 63] : '=';
+        out += i + 2 < b.size() ? k[v & 63] : '=';
+    }
+    return out;
+}
+
+// A one-triangle glTF with its buffer embedded as a data URI.
+std::string gltfText() {
+    const float positions[] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+    Bytes buffer(sizeof positions);
+    std::memcpy(buffer.data(), positions, sizeof positions);
+    return R"({"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}],
+  "nodes": [{"mesh": 0, "translation": [0, 0.5, 0]}],
+  "meshes": [{"primitives": [{"attributes": {"POSITION": 0}}]}],
+  "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3",
+                 "min": [0, 0, 0], "max": [1, 1, 0]}],
+  "bufferViews": [{"buffer": 0, "byteLength": 36}],
+  "buffers": [{"byteLength": 36, "uri": "data:application/octet-stream;base64,)" +
+           base64(buffer) + R"("}]})";
+}
+
+// An 8 x 4 Radiance file, flat (not run-length encoded) RGBE scanlines.
+Bytes hdrBytes() {
+    Bytes b = text("#?RADIANCE\nFORMAT=32-bit_rle_rgbe\nEXPOSURE=1.0\n\n-Y 4 +X 8\n");
+    for (int i = 0; i < 32; ++i)
+        for (std::uint8_t v : {std::uint8_t(100 + i), std::uint8_t(50 + 2 * i), std::uint8_t(200 - i), std::uint8_t(128)})
+            b.push_back(v);
+    return b;
+}
+
+// The support files every scene seed names: a map and a mesh beside it.
+void writeSceneSupport() {
+    writeBytes(fuzzDir() / "env.hdr", hdrBytes());
+    writeBytes(fuzzDir() / "tri.gltf", text(gltfText()));
+}
+
+// One fuzz target: its seed and the reader that must survive any mutation of it.
+struct Target {
+    const char* name;
+    const char* extension;  // of the file the reader is given
+    std::function<Bytes()> seed;
+    std::function<void(const fs::path&)> read;
+};
+
+const std::vector<Target>& targets() {
+    static const std::vector<Target> all = {
+        {"scene", ".json",
+         [] {
+             writeSceneSupport();
+             return text(R"({"camera": {"eye": [0, 1, 3], "target": [0, 0.5, 0], "fov_y": 40, "width": 8, "height": 6},
+ "envmaps": [{"file": "env.hdr", "rotation": [10, 30, 0], "scale": 2}],
+ "materials": {"white": {"type": "lambert", "albedo": [0.8, 0.8, 0.8]}},
+ "objects": [{"sphere": {"center": [0, 0.5, 0], "radius": 0.5, "subdivisions": 1}, "material": "white"},
+             {"plane": {"center": [0, 0, 0], "normal": [0, 1, 0], "size": 4}, "material": "white"},
+             {"mesh": "tri.gltf", "material": "white", "transform": {"translate": [0, 1, 0], "scale": 0.5}}]})");
+         },
+         [](const fs::path& p) { (void)srbf::scene::loadScene(p); }},
+        {"gltf", ".gltf", [] { return text(gltfText()); },
+         [](const fs::path& p) {
+             srbf::scene::ObjectGeometry geometry;
+             srbf::scene::GltfStats stats;
+             srbf::scene::loadGltf(p, glm::dmat4(1.0), geometry, stats);
+         }},
+        {"exr", ".exr",
+         [] {
+             srbf::io::Image image(8, 4);
+             for (std::size_t i = 0; i < image.rgb.size(); ++i) image.rgb[i] = 0.1f * float(i % 17);
+             const fs::path p = fuzzDir() / "seed.exr";
+             srbf::io::writeExr(p, image);
+             return readBytes(p);
+         },
+         [](const fs::path& p) { (void)srbf::io::readImage(p); }},
+        {"hdr", ".hdr", [] { return hdrBytes(); }, [](const fs::path& p) { (void)srbf::io::readImage(p); }},
+        {"cornell", ".brdf",
+         [] {
+             // The header and first rows of a bundled measurement.
+             std::ifstream f(fs::path(SRBF_SCENES) / "brdf" / "garnet_red.brdf");
+             std::string line, out;
+             for (int i = 0; i < 24 && std::getline(f, line); ++i) out += line + "\n";
+             return text(out);
+         },
+         [](const fs::path& p) { (void)srbf::io::readCornellSamples(p); }},
+        {"env_lobes", ".lobes",
+         [] {
+             srbf::fit::EnvLobeFile file;
+             file.inputHash = 0x1234;
+             file.inputWidth = file.fitWidth = 64;
+             file.inputHeight = file.fitHeight = 32;
+             file.requestedLobes = 2;
+             file.lambdaMin = 1.0f;
+             file.lambdaMax = 1000.0f;
+             file.maxRounds = 3;
+             file.lobes = {{glm::vec3(0, 1, 0), 4.0f, glm::vec3(0.5f)}, {glm::vec3(1, 0, 0), 300.0f, glm::vec3(20.0f)}};
+             std::ostringstream out;
+             srbf::fit::writeEnvLobes(out, file);
+             return text(out.str());
+         },
+         [](const fs::path& p) { (void)srbf::fit::readEnvLobeFile(p); }},
+    };
+    return all;
+}
+
+const Target& targetNamed(const std::string& name) {
+    for (const Target& t : targets())
+        if (name == t.name) return t;
+    std::fprintf(stderr, "unknown fuzz target %s\n", name.c_str());
+    std::abort();
+}
+
+// Reads `input` as target t does; an exception is a refusal, which is fine.
+void runOne(const Target& t, const Bytes& input) {
+    const fs::path p = fuzzDir() / (std::string("input_") + t.name + t.extension);
+    writeBytes(p, input);
+    try {
+        t.read(p);
+    } catch (const std::exception&) {
+    }
+}
+
+// 1-4 random edits of `b`.
+Bytes mutate(Bytes b, const Bytes& seed, std::mt19937& rng) {
+    auto pick = [&](std::size_t n) { return std::size_t(std::uniform_int_distribution<std::size_t>(0, n - 1)(rng)); };
+    static const std::uint8_t special[] = {0, 1, 0x7f, 0x80, 0xff, '0', '9', '-', '+', '.', 'e', '"', '[', ']', '{', '}', ',', ':', '\n', ' '};
+    static const char* numbers[] = {"1e308", "-1", "0", "nan", "inf", "99999999999", "-1e-320", "4294967296", "1e39", "65536"};
+    const int edits = 1 + int(pick(4));
+    for (int e = 0; e < edits; ++e) {
+        if (b.empty()) b.push_back(0);
+        const std::size_t at = pick(b.size());
+        switch (pick(8)) {
+            case 0: b[at] ^= std::uint8_t(1u << pick(8)); break;
+            case 1: b[at] = special[pick(sizeof special)]; break;
+            case 2: b.erase(b.begin() + std::ptrdiff_t(at), b.begin() + std::ptrdiff_t(std::min(b.size(), at + 1 + pick(16)))); break;
+            case 3: {  // duplicate a range
+                const std::size_t n = std::min(b.size() - at, 1 + pick(64));
+                const Bytes chunk(b.begin() + std::ptrdiff_t(at), b.begin() + std::ptrdiff_t(at + n));
+                b.insert(b.begin() + std::ptrdiff_t(pick(b.size())), chunk.begin(), chunk.end());
+                break;
+            }
+            case 4: b.resize(at); break;  // truncate
+            case 5: {  // a number where a digit was
+                const std::string n = numbers[pick(std::size(numbers))];
+                b.insert(b.begin() + std::ptrdiff_t(at), n.begin(), n.end());
+                break;
+            }
+            case 6: {  // splice in a piece of the seed from elsewhere
+                const std::size_t from = pick(seed.size()), n = std::min(seed.size() - from, 1 + pick(32));
+                b.insert(b.begin() + std::ptrdiff_t(at), seed.begin() + std::ptrdiff_t(from), seed.begin() + std::ptrdiff_t(from + n));
+                break;
+            }
+            default: b.insert(b.begin() + std::ptrdiff_t(at), std::uint8_t(pick(256))); break;
+        }
+    }
+    return b;
+}
+
+}  // namespace
+
+#ifdef SRBF_LIBFUZZER
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+    static const Target& t = targetNamed(SRBF_FUZZ_TARGET);
+    static const bool seeded = (writeSceneSupport(), true);
+    (void)seeded;
+    runOne(t, Bytes(data, data + size));
+    return 0;
+}
+#else
+class Fuzz : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(Fuzz, ReaderSurvivesMutatedInputs) {
+    const Target& t = targetNamed(GetParam());
+    const Bytes seed = t.seed();
+    // The seed itself must be read without an error, or the mutations would start from a refusal.
+    const fs::path p = fuzzDir() / (std::string("seed_") + t.name + t.extension);
+    writeBytes(p, seed);
+    ASSERT_NO_THROW(t.read(p)) << t.name << ": the seed is not a valid input";
+    const char* env = std::getenv("SRBF_FUZZ_ITERATIONS");
+    const int iterations = env ? std::atoi(env) : 2000;
+    std::mt19937 rng(std::uint32_t(std::hash<std::string>{}(t.name)));
+    Bytes current = seed;
+    for (int i = 0; i < iterations; ++i) {
+        // Mostly fresh mutants of the seed, sometimes a mutant of the last one (deeper edits).
+        current = mutate(i % 4 == 3 ? current : seed, seed, rng);
+        runOne(t, current);
+    }
+    std::printf("%s: %d mutated inputs read or refused\n", t.name, iterations);
+}
+
+INSTANTIATE_TEST_SUITE_P(Readers, Fuzz, ::testing::Values("scene", "gltf", "exr", "hdr", "cornell", "env_lobes"),
+                         [](const ::testing::TestParamInfo<std::string>& info) { return info.param; });
+#endif
