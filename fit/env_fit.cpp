@@ -845,7 +845,7 @@ void validateOptions(const EnvFitOptions& o) {
     if (!(std::isfinite(o.threshold) && o.threshold >= 0))
         bad("--threshold " + std::to_string(o.threshold) + ": must be a non-negative number");
     if (o.stageIterations < 1 || o.stageIterations > 10000)
-        bad("--stage-iterations " + std::to_string(o.stageIterations) + ": must be between 1 and 10000");
+        bad("stage iterations " + std::to_string(o.stageIterations) + ": must be between 1 and 10000");
     if (o.threads < 1 || o.threads > 256)
         bad("--threads " + std::to_string(o.threads) + ": must be between 1 and 256");
     if (!(std::isfinite(o.dropEnergy) && o.dropEnergy >= 0 && o.dropEnergy < 1))
