@@ -168,11 +168,13 @@ struct Run {
 };
 
 // The work one sample of a method does at a shading point, by construction of its code (at
-// most: samples below the horizon or of zero value skip their shadow ray).
-std::string workPerSample(const render::RenderOptions& o, int brdfLobes) {
+// most: samples below the horizon or of zero value skip their shadow ray). `kernelMethod` is
+// the method the kernel runs (makeRenderPush's options.x): srbf's ris technique runs as mis
+// where every point of the scene is broad.
+std::string workPerSample(const render::RenderOptions& o, std::uint32_t kernelMethod, int brdfLobes) {
     char text[256];
     const std::uint32_t k = o.method == kMethodOracle ? o.oracleCandidates : o.risCandidates;
-    const bool srbfRis = o.method == kMethodSrbf && o.srbfTechnique == kSrbfRis;
+    const bool srbfRis = o.method == kMethodSrbf && o.srbfTechnique == kSrbfRis && kernelMethod == kMethodRis;
     if (o.method == kMethodRis || o.method == kMethodOracle || srbfRis) {
         const bool lobes = srbfRis && o.srbfProposal == kRisProposalSrbf;
         std::snprintf(text, sizeof text,
@@ -183,8 +185,9 @@ std::string workPerSample(const render::RenderOptions& o, int brdfLobes) {
                       (srbfRis ? o.srbfTarget : o.method == kMethodOracle ? kRisTargetTrue : o.risTarget) == kRisTargetTrue
                           ? " per candidate (the target) and none after"
                           : " per kept one");
-    } else if (o.method == kMethodMis) {
-        std::snprintf(text, sizeof text, "2 shadow rays, 2 BRDF evaluations, 2 env radiance lookups, 2 env and 2 BRDF pdfs");
+    } else if (o.method == kMethodMis || (o.method == kMethodSrbf && kernelMethod == kMethodMis)) {
+        std::snprintf(text, sizeof text, "2 shadow rays, 2 BRDF evaluations, 2 env radiance lookups, 2 env and 2 BRDF pdfs%s",
+                      o.method == kMethodSrbf ? " (srbf as compensated mis: every point of the scene is broad)" : "");
     } else if (o.method == kMethodBrdfSrbf) {
         std::snprintf(text, sizeof text,
                       "2 shadow rays, 2 BRDF evaluations, 2 env radiance lookups, 2 env pdfs, 2 x %d lobe evaluations "
@@ -304,6 +307,7 @@ void addBenchMethods(CLI::App& app) {
         cam.height = std::max(8, int(std::lround(cam.height * args->scale)));
         gpu::Context context(gpu::ContextOptions{.validation = false, .device = common.device});
         render::Renderer renderer(context, prepared);
+        auto kernelMethod = [&](const render::RenderOptions& o) { return render::makeRenderPush(prepared, o, 0, 1).options.x; };
         std::printf("machine: %s, %u hardware threads, load average %s; Vulkan device %s (%s)\n",
                     bench::cpuModel().c_str(), std::thread::hardware_concurrency(), bench::loadAverage().c_str(),
                     context.info().name.c_str(), context.info().driver.c_str());
@@ -381,7 +385,7 @@ void addBenchMethods(CLI::App& app) {
                     100.0 * double(shadowPixels) / double(shadow.size()));
 
         for (const Variant& v : variants)
-            std::printf("  %-16s per sample: %s\n", v.name.c_str(), workPerSample(v.options, common.fit.brdfLobes).c_str());
+            std::printf("  %-16s per sample: %s\n", v.name.c_str(), workPerSample(v.options, kernelMethod(v.options), common.fit.brdfLobes).c_str());
 
         std::vector<Run> runs;
         std::map<std::string, io::Image> firstSeedImages;  // per method: equal time if run, else the largest level
@@ -482,7 +486,7 @@ void addBenchMethods(CLI::App& app) {
             nlohmann::json methods = nlohmann::json::array();
             for (const Variant& v : variants)
                 methods.push_back({{"name", v.name}, {"baseline", v.baseline},
-                                   {"work_per_sample", workPerSample(v.options, common.fit.brdfLobes)}});
+                                   {"work_per_sample", workPerSample(v.options, kernelMethod(v.options), common.fit.brdfLobes)}});
             const nlohmann::json j = {
                 {"machine", {{"cpu", bench::cpuModel()}, {"hardware_threads", std::thread::hardware_concurrency()},
                              {"device", context.info().name}, {"driver", context.info().driver}}},
