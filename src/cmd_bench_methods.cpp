@@ -26,6 +26,7 @@
 #include "gpu/context.h"
 #include "io/image.h"
 #include "io/image_compare.h"
+#include "lib/display.glsl"
 #include "render/prepared_scene.h"
 #include "render/renderer.h"
 #include "render_args.h"
@@ -83,7 +84,6 @@ Variant makeVariant(const std::string& spec, const render::RenderOptions& base) 
     } else if (name == "srbf") {
         v.options.method = kMethodSrbf;
         v.options.srbfTechnique = kSrbfRis;
-
     } else {
         v.options.method = render::methodFromName(name);
         v.options.heuristic = kHeuristicPower;
@@ -398,7 +398,7 @@ void addBenchMethods(CLI::App& app) {
             render::RenderStats st;
             const io::Image image = renderer.render(o, &st);
             runs.push_back(Run{v.name, mode, seed, st.spp, st.gpuMs, st.wallMs, measure(image, ref.mean, shadow)});
-            if (seed == 1 && (budgetMs > 0.0 || spp == levels.back())) firstSeedImages[v.name] = image;
+            if (!args->images.empty() && seed == 1 && (budgetMs > 0.0 || spp == levels.back())) firstSeedImages[v.name] = image;
         };
         for (std::uint32_t seed = 1; seed <= args->seeds; ++seed)
             for (std::uint32_t spp : levels)
@@ -511,10 +511,10 @@ void addBenchMethods(CLI::App& app) {
             for (const auto& [name, image] : firstSeedImages) {
                 save(name, image);
                 io::Image error = io::relMseMap(image, ref.mean);
-                for (float& e : error.rgb)  // log10 relMSE from -4 (black) to 0 (white), as linear grey
-                    e = std::isfinite(e) ? std::clamp((std::log10(std::max(e, 1e-30f)) + 4.0f) / 4.0f, 0.0f, 1.0f) : 1.0f;
-                // writePngPreview encodes sRGB: decode first, so that the grey steps are even in log relMSE.
-                for (float& e : error.rgb) e = e <= 0.04045f ? e / 12.92f : std::pow((e + 0.055f) / 1.055f, 2.4f);
+                // log10 relMSE from -4 (black) to 0 (white) as the PNG's grey level: decoded here, since
+                // writePngPreview encodes sRGB, so that the grey steps are even in log relMSE.
+                for (float& e : error.rgb)
+                    e = srgbDecode(std::isfinite(e) ? (std::log10(std::max(e, 1e-30f)) + 4.0f) / 4.0f : 1.0f);
                 io::writePngPreview(dir / (name + "_error.png"), error);
             }
             std::printf("wrote the images to %s\n", dir.c_str());

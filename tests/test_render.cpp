@@ -38,6 +38,15 @@ std::filesystem::path writeEnv(const std::string& name, int w, int h, F f) {
 }
 
 // A Lambert sphere of radius 1 at the origin seen from +z.
+// Cornell's Garnet Red, as a scene material named "garnet".
+scene::Material garnetMaterial() {
+    scene::Material m;
+    m.name = "garnet";
+    m.type = scene::Material::Type::Measured;
+    m.file = std::filesystem::path(SRBF_SCENES) / "brdf" / "garnet_red.brdf";
+    return m;
+}
+
 scene::Scene sphereScene(const std::filesystem::path& env, vec3 albedo, int size) {
     scene::Scene s;
     s.file = "test_render.cpp";
@@ -110,11 +119,7 @@ TEST_F(RenderTest, GpuMatchesCpuReference) {
         return base;
     });
     scene::Scene s = sphereScene(env, vec3(0.7f), 32);
-    scene::Material garnet;
-    garnet.name = "garnet";
-    garnet.type = scene::Material::Type::Measured;
-    garnet.file = std::filesystem::path(SRBF_SCENES) / "brdf" / "garnet_red.brdf";
-    s.materials.push_back(garnet);
+    s.materials.push_back(garnetMaterial());
     const test::TestMesh blocker = test::icosphere(2, 0.6f, vec3(1.2f, 1.2f, 0.4f));
     const std::uint32_t base = std::uint32_t(s.mesh.positions.size());
     for (const vec3& p : blocker.positions) {
@@ -239,11 +244,7 @@ TEST_F(RenderTest, SrbfWhereEveryPointIsBroadIsCompensatedMis) {
         return dot(d, normalize(vec3(1.0f, 1.0f, 0.5f))) > 0.9f ? vec3(20.0f) : vec3(0.3f);
     });
     scene::Scene s = sphereScene(env, vec3(0.7f), 16);
-    scene::Material garnet;
-    garnet.name = "garnet";
-    garnet.type = scene::Material::Type::Measured;
-    garnet.file = std::filesystem::path(SRBF_SCENES) / "brdf" / "garnet_red.brdf";
-    s.materials.push_back(garnet);
+    s.materials.push_back(garnetMaterial());
     for (std::size_t t = 0; t < s.mesh.material.size(); t += 2) s.mesh.material[t] = 1u;  // half the sphere garnet
     render::PreparedScene prepared = render::prepareScene(s);
     // A sharp lobe on the Lambert does not count: the kernel never resamples there.

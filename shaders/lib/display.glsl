@@ -12,6 +12,12 @@ SRBF_FN float srgbEncode(float linear) {
     return v <= 0.0031308f ? 12.92f * v : 1.055f * pow(v, 1.0f / 2.4f) - 0.055f;
 }
 
+// Its inverse: the linear value that srgbEncode takes to `encoded` in [0, 1].
+SRBF_FN float srgbDecode(float encoded) {
+    float v = clamp(encoded, 0.0f, 1.0f);
+    return v <= 0.04045f ? v / 12.92f : pow((v + 0.055f) / 1.055f, 2.4f);
+}
+
 const uint kDisplayGroupSize = 8u;      // workgroups of 8 x 8 target pixels
 const uint kDisplayOrderRgba = 0u;      // bytes R, G, B, A in memory (R8G8B8A8, A8B8G8R8_PACK32)
 const uint kDisplayOrderBgra = 1u;      // bytes B, G, R, A in memory (B8G8R8A8)
