@@ -36,7 +36,7 @@ void runCompare(const CompareOptions& o) {
                                  std::to_string(b.height));
     if (!o.errorMap.empty()) io::checkOutputs({{"--error-map", o.errorMap}}, {o.a, o.b});
     const io::CompareResult r = io::compareImages(a, b);
-    const io::Image map = io::relMseMap(a, b);
+    const io::Image map = o.errorMap.empty() && o.worst == 0 ? io::Image() : io::relMseMap(a, b);
     if (!o.errorMap.empty())
         io::writeFilesTogether({{o.errorMap, [&](const std::filesystem::path& tmp) { io::writeExr(tmp, map); }}});
     // The pixels with the largest relMSE, largest first (non-finite ones are not ranked).
