@@ -38,6 +38,8 @@ find_package(Eigen3 REQUIRED NO_MODULE)
 find_package(CLI11 REQUIRED)
 find_package(nlohmann_json REQUIRED)
 find_package(TinyGLTF REQUIRED)       # libtinygltf-dev (prebuilt; needs nlohmann-json3-dev, libstb-dev)
+find_package(tinyobjloader REQUIRED)  # libtinyobjloader-dev: OBJ meshes
+find_package(ZLIB REQUIRED)           # zlib1g-dev: .ply.gz and .obj.gz meshes
 find_package(Threads REQUIRED)
 find_package(embree 3 REQUIRED)        # libembree-dev: the yardstick of `srbf bench rays` only, never the renderer
 find_library(STB_LIBRARY stb REQUIRED)   # libstb-dev ships the implementations prebuilt

@@ -18,10 +18,12 @@ target_link_libraries(srbf_accel PUBLIC srbf_shared)
 add_library(srbf_scene STATIC
   scene/scene.cpp
   scene/gltf.cpp
+  scene/mesh_file.cpp
   scene/geometry.cpp
 )
 target_include_directories(srbf_scene PUBLIC ${CMAKE_SOURCE_DIR}/src)
-target_link_libraries(srbf_scene PUBLIC glm::glm srbf_io PRIVATE TinyGLTF::TinyGLTF nlohmann_json::nlohmann_json)
+target_link_libraries(srbf_scene PUBLIC glm::glm srbf_io
+  PRIVATE TinyGLTF::TinyGLTF tinyobjloader::tinyobjloader ZLIB::ZLIB nlohmann_json::nlohmann_json)
 
 add_library(srbf_gpu STATIC
   gpu/check.cpp

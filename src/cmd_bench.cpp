@@ -26,7 +26,7 @@
 #include "gpu/kernel.h"
 #include "lib/bvh.glsl"
 #include "scene/geometry.h"
-#include "scene/gltf.h"
+#include "scene/mesh_file.h"
 #include "spv/trace_rays.spv.h"
 
 #ifndef SRBF_SOURCE_DIR
@@ -193,10 +193,10 @@ void runBenchRays(const Args& args) {
 
     for (const std::string& meshPath : meshes) {
         scene::ObjectGeometry geo;
-        scene::GltfStats gstats;
+        scene::MeshStats gstats;
         try {
-            scene::loadGltf(meshPath, glm::dmat4(1.0), geo, gstats);
-        } catch (const scene::GltfError& e) {
+            scene::loadMesh(meshPath, glm::dmat4(1.0), geo, gstats);
+        } catch (const scene::MeshError& e) {
             throw std::runtime_error(meshPath + ": " + e.what());
         }
         scene::Mesh mesh;
@@ -321,7 +321,7 @@ void addBench(CLI::App& app) {
     auto args = std::make_shared<Args>();
     CLI::App* cmd = bench.add_subcommand(
         "rays", "Trace the same primary and random shadow rays with the GPU kernel and with Embree; print Mrays/s");
-    cmd->add_option("--mesh", args->meshes, "glTF meshes (default: scenes/meshes/bunny.glb and dragon_res4.glb)");
+    cmd->add_option("--mesh", args->meshes, "Meshes: glTF, PLY or OBJ (default: scenes/meshes/bunny.glb and dragon_res4.glb)");
     cmd->add_option("--width", args->width, "Primary rays: image width")->capture_default_str()->check(CLI::Range(1, 8192));
     cmd->add_option("--height", args->height, "Primary rays: image height")->capture_default_str()->check(CLI::Range(1, 8192));
     cmd->add_option("--shadow-rays", args->shadowRays, "Number of shadow rays (default: as many as primary rays)")

@@ -27,7 +27,7 @@
 #include "fit/lobe_file.h"
 #include "io/brdf.h"
 #include "io/image.h"
-#include "scene/gltf.h"
+#include "scene/mesh_file.h"
 #include "scene/scene.h"
 
 #ifndef SRBF_LIBFUZZER
@@ -125,8 +125,50 @@ const std::vector<Target>& targets() {
         {"gltf", ".gltf", [] { return text(gltfText()); },
          [](const fs::path& p) {
              srbf::scene::ObjectGeometry geometry;
-             srbf::scene::GltfStats stats;
-             srbf::scene::loadGltf(p, glm::dmat4(1.0), geometry, stats);
+             srbf::scene::MeshStats stats;
+             srbf::scene::loadMesh(p, glm::dmat4(1.0), geometry, stats);
+         }},
+        {"ply", ".ply",
+         [] {
+             // A binary little-endian PLY (float positions, a quad and a triangle), after an
+             // ASCII one: mutations reach both readers' paths.
+             std::string t = "ply\nformat binary_little_endian 1.0\ncomment fuzz seed\nelement vertex 4\n"
+                             "property float x\nproperty float y\nproperty float z\nelement face 2\n"
+                             "property list uchar int vertex_indices\nend_header\n";
+             const float v[12] = {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0.5f};
+             t.append(reinterpret_cast<const char*>(v), sizeof(v));
+             const unsigned char quad[17] = {4, 0, 0, 0, 0, 1, 0, 0, 0, 2, 0, 0, 0, 3, 0, 0, 0};
+             t.append(reinterpret_cast<const char*>(quad), sizeof(quad));
+             const unsigned char tri[13] = {3, 0, 0, 0, 0, 2, 0, 0, 0, 3, 0, 0, 0};
+             t.append(reinterpret_cast<const char*>(tri), sizeof(tri));
+             return text(t);
+         },
+         [](const fs::path& p) {
+             srbf::scene::ObjectGeometry geometry;
+             srbf::scene::MeshStats stats;
+             srbf::scene::loadMesh(p, glm::dmat4(1.0), geometry, stats);
+         }},
+        {"ply_ascii", ".ply",
+         [] {
+             return text("ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
+                         "property float nx\nproperty float ny\nproperty float nz\nelement face 2\n"
+                         "property list uchar int vertex_indices\nend_header\n0 0 0 0 0 1\n1 0 0 0 0 1\n1 1 0 0 0 1\n"
+                         "0 1 0.5 0 0 1\n4 0 1 2 3\n3 0 2 3\n");
+         },
+         [](const fs::path& p) {
+             srbf::scene::ObjectGeometry geometry;
+             srbf::scene::MeshStats stats;
+             srbf::scene::loadMesh(p, glm::dmat4(1.0), geometry, stats);
+         }},
+        {"obj", ".obj",
+         [] {
+             return text("# fuzz seed\no quad\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0.5\nvn 0 0 1\nvt 0 0\n"
+                         "f 1//1 2//1 3//1 4//1\nf -4 -2 -1\nl 1 2\n");
+         },
+         [](const fs::path& p) {
+             srbf::scene::ObjectGeometry geometry;
+             srbf::scene::MeshStats stats;
+             srbf::scene::loadMesh(p, glm::dmat4(1.0), geometry, stats);
          }},
         {"exr", ".exr",
          [] {
@@ -252,6 +294,7 @@ TEST_P(Fuzz, ReaderSurvivesMutatedInputs) {
     std::printf("%s: %d mutated inputs read or refused\n", t.name, iterations);
 }
 
-INSTANTIATE_TEST_SUITE_P(Readers, Fuzz, ::testing::Values("scene", "gltf", "exr", "hdr", "cornell", "env_lobes"),
+INSTANTIATE_TEST_SUITE_P(Readers, Fuzz, ::testing::Values("scene", "gltf", "ply", "ply_ascii", "obj", "exr", "hdr", "cornell",
+                                                            "env_lobes"),
                          [](const ::testing::TestParamInfo<std::string>& info) { return info.param; });
 #endif

@@ -1,10 +1,12 @@
-// Scene files (strict validation, paths, transforms, shapes) and glTF geometry loading.
+// Scene files (strict validation, paths, transforms, shapes) and mesh loading (glTF, PLY, OBJ, gzip).
+#include "scene/mesh_file.h"
 #include "scene/scene.h"
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
 #include <glm/glm.hpp>
+#include <zlib.h>
 
 #include <algorithm>
 #include <cmath>
@@ -985,4 +987,202 @@ TEST(Gltf, BrokenFilesAreErrors) {
     p.node({{"mesh", p.mesh({{{"attributes", {{"POSITION", pp}}}, {"mode", 0}}})}});
     p.writeGltf(tmpDir() / "scenes" / "points.gltf");
     expectError("points", sceneAround("points.gltf"), "objects[0].mesh", "no triangles");
+}
+
+// ---------------------------------------------------------------------------------------------
+// PLY, OBJ and gzip-compressed meshes
+
+namespace {
+
+using srbf::scene::MeshStats;
+using srbf::scene::ObjectGeometry;
+
+std::string gzip(const std::string& data) {
+    z_stream z{};
+    EXPECT_EQ(deflateInit2(&z, 6, Z_DEFLATED, 16 + MAX_WBITS, 8, Z_DEFAULT_STRATEGY), Z_OK);
+    std::string out(deflateBound(&z, uLong(data.size())) + 32, '\0');
+    z.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(data.data()));
+    z.avail_in = uInt(data.size());
+    z.next_out = reinterpret_cast<Bytef*>(out.data());
+    z.avail_out = uInt(out.size());
+    EXPECT_EQ(deflate(&z, Z_FINISH), Z_STREAM_END);
+    out.resize(z.total_out);
+    deflateEnd(&z);
+    return out;
+}
+
+ObjectGeometry readMesh(const fs::path& file, MeshStats* statsOut = nullptr) {
+    ObjectGeometry g;
+    MeshStats stats;
+    srbf::scene::loadMesh(file, glm::dmat4(1.0), g, stats);
+    if (statsOut) *statsOut = stats;
+    return g;
+}
+
+// The corners of every triangle, in order: equal for two readings of the same surface however
+// each file shares its vertices.
+std::vector<glm::vec3> corners(const ObjectGeometry& g) {
+    std::vector<glm::vec3> out;
+    for (const glm::uvec3& t : g.triangles)
+        for (int k = 0; k < 3; ++k) out.push_back(g.positions[t[k]]);
+    return out;
+}
+
+template <class T>
+void appendBig(std::string& s, T v) {
+    unsigned char b[sizeof(T)];
+    std::memcpy(b, &v, sizeof(T));
+    for (std::size_t i = sizeof(T); i-- > 0;) s.push_back(char(b[i]));
+}
+
+template <class T>
+void appendLittle(std::string& s, T v) {
+    s.append(reinterpret_cast<const char*>(&v), sizeof(T));
+}
+
+std::string plyHeader(const std::string& format, const std::string& vertexProps, std::size_t vertices,
+                      const std::string& faceProps, std::size_t faces) {
+    return "ply\nformat " + format + " 1.0\ncomment written by test_scene\nelement vertex " + std::to_string(vertices) +
+           "\n" + vertexProps + "element face " + std::to_string(faces) + "\n" + faceProps + "end_header\n";
+}
+
+}  // namespace
+
+TEST(MeshFiles, DragonAsPlyObjAndGzipReadsAsTheGlb) {
+    const ObjectGeometry glb = readMesh(fs::path(SRBF_SCENES) / "meshes" / "dragon_res4.glb");
+    const std::size_t nv = glb.positions.size(), nf = glb.triangles.size();
+    ASSERT_EQ(nf, 11102u);
+    char buf[96];
+    // ASCII as the Stanford repository writes its scans (confidence and intensity per vertex).
+    std::string ascii = plyHeader("ascii", "property float x\nproperty float y\nproperty float z\nproperty float confidence\n"
+                                           "property float intensity\n", nv, "property list uchar int vertex_indices\n", nf);
+    for (const glm::vec3& p : glb.positions) {
+        std::snprintf(buf, sizeof buf, "%.9g %.9g %.9g 1 0.5\n", p.x, p.y, p.z);
+        ascii += buf;
+    }
+    for (const glm::uvec3& t : glb.triangles) ascii += "3 " + std::to_string(t.x) + " " + std::to_string(t.y) + " " + std::to_string(t.z) + "\n";
+    // Binary big endian: double coordinates, the other name for the corner list, a property
+    // after it and an element the reader must skip.
+    std::string big = "ply\nformat binary_big_endian 1.0\nelement vertex " + std::to_string(nv) +
+                      "\nproperty double x\nproperty double y\nproperty double z\nelement material 2\nproperty list uchar "
+                      "float rgb\nelement face " + std::to_string(nf) +
+                      "\nproperty list uchar uint vertex_index\nproperty short flags\nend_header\n";
+    for (const glm::vec3& p : glb.positions)
+        for (int k = 0; k < 3; ++k) appendBig(big, double(p[k]));
+    for (int m = 0; m < 2; ++m) {
+        big.push_back(char(3));
+        for (int k = 0; k < 3; ++k) appendBig(big, 0.25f * float(k));
+    }
+    for (const glm::uvec3& t : glb.triangles) {
+        big.push_back(char(3));
+        for (int k = 0; k < 3; ++k) appendBig(big, std::uint32_t(t[k]));
+        appendBig(big, std::int16_t(-7));
+    }
+    // Binary little endian: float coordinates, ushort count and int corners.
+    std::string little = plyHeader("binary_little_endian", "property float x\nproperty float y\nproperty float z\n", nv,
+                                   "property list ushort int vertex_indices\n", nf);
+    for (const glm::vec3& p : glb.positions)
+        for (int k = 0; k < 3; ++k) appendLittle(little, p[k]);
+    for (const glm::uvec3& t : glb.triangles) {
+        appendLittle(little, std::uint16_t(3));
+        for (int k = 0; k < 3; ++k) appendLittle(little, std::int32_t(t[k]));
+    }
+    // OBJ, some faces with relative (negative) indices.
+    std::string obj = "# written by test_scene\no dragon\n";
+    for (const glm::vec3& p : glb.positions) {
+        std::snprintf(buf, sizeof buf, "v %.9g %.9g %.9g\n", p.x, p.y, p.z);
+        obj += buf;
+    }
+    for (std::size_t i = 0; i < nf; ++i) {
+        const glm::uvec3 t = glb.triangles[i];
+        auto ref = [&](std::uint32_t v) {
+            return i % 2 ? std::to_string(std::int64_t(v) - std::int64_t(nv)) : std::to_string(v + 1);
+        };
+        obj += "f " + ref(t.x) + " " + ref(t.y) + " " + ref(t.z) + "\n";
+    }
+    const fs::path dir = tmpDir() / "scenes";
+    writeText(dir / "dragon_ascii.ply", ascii);
+    writeText(dir / "dragon_big.ply", big);
+    writeText(dir / "dragon_little.ply", little);
+    writeText(dir / "dragon.obj", obj);
+    writeText(dir / "dragon.ply.gz", gzip(ascii));
+    // Two gzip members, as `cat a.gz b.gz` makes; and a name that says nothing of the format.
+    writeText(dir / "dragon_members.obj.gz", gzip(obj.substr(0, obj.size() / 2)) + gzip(obj.substr(obj.size() / 2)));
+    writeText(dir / "dragon_mesh.dat", little);
+
+    const std::vector<glm::vec3> want = corners(glb);
+    for (const char* name : {"dragon_ascii.ply", "dragon_big.ply", "dragon_little.ply", "dragon.obj", "dragon.ply.gz",
+                             "dragon_members.obj.gz", "dragon_mesh.dat"}) {
+        MeshStats stats;
+        const ObjectGeometry g = readMesh(dir / name, &stats);
+        EXPECT_EQ(corners(g) == want, true) << name;
+        EXPECT_EQ(stats.skippedPrimitives, 0u) << name;
+        EXPECT_EQ(std::count(g.hasNormal.begin(), g.hasNormal.end(), 1), 0) << name;
+    }
+    // Through a scene: the same triangles as the glb's scene.
+    const Scene fromGlb = loadSceneJson("dragon_glb", sceneAround(fs::absolute(fs::path(SRBF_SCENES) / "meshes" / "dragon_res4.glb").string()));
+    const Scene fromPly = loadSceneJson("dragon_plygz", sceneAround("dragon.ply.gz"));
+    EXPECT_EQ(fromPly.mesh.triangles.size(), fromGlb.mesh.triangles.size());
+    EXPECT_EQ(fromPly.degenerateTriangles, fromGlb.degenerateTriangles);
+}
+
+TEST(MeshFiles, PolygonsAreFansLinesAreSkippedNormalsAreRead) {
+    // A quad, a pentagon and a two-corner face, with per-vertex normals.
+    std::string ply = plyHeader("ascii", "property float x\nproperty float y\nproperty float z\nproperty float nx\n"
+                                         "property float ny\nproperty float nz\n", 6, "property list uchar int vertex_indices\n", 3);
+    ply += "0 0 0 0 0 1\n1 0 0 0 0 1\n1 1 0 0 0 1\n0 1 0 0 0 1\n0.5 1.5 0 0 0 1\n2 2 0 0 0 1\n";
+    ply += "4 0 1 2 3\n5 0 1 2 4 3\n2 0 5\n";
+    writeText(tmpDir() / "scenes" / "polygons.ply", ply);
+    MeshStats stats;
+    const ObjectGeometry g = readMesh(tmpDir() / "scenes" / "polygons.ply", &stats);
+    const std::vector<glm::uvec3> want = {{0, 1, 2}, {0, 2, 3}, {0, 1, 2}, {0, 2, 4}, {0, 4, 3}};
+    EXPECT_EQ(g.triangles, want);
+    EXPECT_EQ(stats.skippedPrimitives, 1u);
+    ASSERT_EQ(g.normals.size(), 6u);
+    EXPECT_EQ(std::count(g.hasNormal.begin(), g.hasNormal.end(), 1), 6);
+    EXPECT_EQ(g.normals[4], glm::vec3(0, 0, 1));
+
+    // OBJ: the same polygons; corners with a normal become vertices of their own.
+    writeText(tmpDir() / "scenes" / "polygons.obj",
+              "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0.5 1.5 0\nvn 0 0 1\nvt 0 0\n"
+              "f 1//1 2//1 3//1 4//1\nf 1/1 2/1 3/1 5/1 4/1\nl 1 5\n");
+    const ObjectGeometry o = readMesh(tmpDir() / "scenes" / "polygons.obj", &stats);
+    ASSERT_EQ(o.triangles.size(), 5u);
+    EXPECT_EQ(stats.skippedPrimitives, 1u);  // the line
+    EXPECT_EQ(o.positions.size(), 9u);       // 4 corners with a normal, 5 without
+    EXPECT_EQ(std::count(o.hasNormal.begin(), o.hasNormal.end(), 1), 4);
+    EXPECT_EQ(corners(o), corners(g));
+}
+
+TEST(MeshFiles, BrokenFilesAreClearErrors) {
+    const std::string xyz = "property float x\nproperty float y\nproperty float z\n";
+    const std::string list = "property list uchar int vertex_indices\n";
+    const std::string tri = plyHeader("ascii", xyz, 3, list, 1);
+    auto broken = [&](const std::string& name, const std::string& bytes, const std::string& detail) {
+        writeText(tmpDir() / "scenes" / name, bytes);
+        expectError(name, sceneAround(name), "objects[0].mesh", detail);
+    };
+    broken("index.ply", tri + "0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n", "vertex index 3 out of range (3 vertices)");
+    broken("negative.ply", tri + "0 0 0\n1 0 0\n0 1 0\n3 0 -1 2\n", "vertex index -1 out of range");
+    broken("short.ply", tri + "0 0 0\n1 0 0\n0 1 0\n3 0 1\n", "the file ends");
+    broken("word.ply", tri + "0 0 zero\n1 0 0\n0 1 0\n3 0 1 2\n", "\"zero\" is not a number");
+    broken("huge.ply", tri + "0 0 1e300\n1 0 0\n0 1 0\n3 0 1 2\n", "is not a finite float");
+    broken("count.ply", plyHeader("binary_little_endian", xyz, 1000000, list, 1) + std::string(100, '\0'),
+           "declares 1000000 entries");
+    std::string cut = plyHeader("binary_little_endian", xyz, 3, list, 1) + std::string(36, '\0');
+    cut += std::string("\x03\x00\x00\x00\x00\x01\x00\x00", 8);
+    broken("cut.ply", cut, "PLY face 0: a list of 3 runs past the end of the file");
+    broken("noend.ply", "ply\nformat ascii 1.0\nelement vertex 3\n", "no end_header");
+    broken("keyword.ply", "ply\nformat ascii 1.0\nelements vertex 3\nend_header\n", "unknown keyword \"elements\"");
+    broken("points.ply", "ply\nformat ascii 1.0\nelement vertex 1\n" + xyz + "end_header\n0 0 0\n", "no face element");
+    broken("noz.ply", plyHeader("ascii", "property float x\nproperty float y\n", 1, list, 0) + "0 0\n", "x, y and z");
+    broken("bigcount.ply", plyHeader("ascii", xyz, 3, "property list uchar int vertex_indices\n", 1) +
+                               "0 0 0\n1 0 0\n0 1 0\n300 0 1 2\n", "out of its type's range");
+    const std::string gz = gzip(tri + "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
+    broken("truncated.ply.gz", gz.substr(0, gz.size() / 2), "gzip data is truncated");
+    broken("obj_index.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n", "out of range (3 vertices)");
+    broken("unknown.mesh", std::string("\x89PNG\r\n\x1a\n", 8) + "IHDR", "it starts with \"\\x89PNG");
+    // And one that is fine after all of these: the triangle itself.
+    writeText(tmpDir() / "scenes" / "tri.ply", tri + "0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
+    EXPECT_EQ(loadSceneJson("tri_ply", sceneAround("tri.ply")).mesh.triangles.size(), 1u);
 }

@@ -3,7 +3,7 @@
 # Runs apt-get as root, or through sudo. (xvfb, xauth: the preview test presents to a virtual display.)
 set -eu
 packages="cmake g++ pkg-config mesa-vulkan-drivers glslang-tools libvulkan-dev vulkan-validationlayers vulkan-tools
-libglm-dev libopenexr-dev libtinygltf-dev nlohmann-json3-dev libstb-dev libglfw3-dev libeigen3-dev liblbfgspp-dev
+libglm-dev libopenexr-dev libtinygltf-dev libtinyobjloader-dev zlib1g-dev nlohmann-json3-dev libstb-dev libglfw3-dev libeigen3-dev liblbfgspp-dev
 libcli11-dev libgtest-dev libembree-dev xvfb xauth"
 missing=""
 for p in $packages; do

@@ -23,15 +23,6 @@ namespace {
 
 [[noreturn]] void fail(const std::string& msg) { throw GltfError(msg); }
 
-std::vector<unsigned char> readBytes(const std::filesystem::path& file) {
-    if (const std::string problem = io::inputFileProblem(file, 0xFFFFFFFFu); !problem.empty()) fail(problem);
-    std::ifstream in(file, std::ios::binary);
-    if (!in) fail("cannot open the file");
-    std::vector<unsigned char> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    if (in.bad()) fail("error while reading the file");
-    return bytes;
-}
-
 // tinygltf's FileExists and ReadWholeFile, for the files a glTF names (its own FileExists
 // opens the file, which blocks on a FIFO).
 bool externalExists(const std::string& path, void*) {
@@ -388,9 +379,8 @@ bool gltfExtensionSupported(const std::string& name) {
            name == "KHR_texture_basisu" || name == "EXT_texture_webp";
 }
 
-void loadGltf(const std::filesystem::path& file, const glm::dmat4& objectToWorld, ObjectGeometry& out,
-              GltfStats& stats) {
-    const std::vector<unsigned char> bytes = readBytes(file);
+void loadGltf(const std::vector<unsigned char>& bytes, const std::filesystem::path& baseDirectory,
+              const glm::dmat4& objectToWorld, ObjectGeometry& out, GltfStats& stats) {
     if (bytes.size() > 0xFFFFFFFFu) fail("file larger than 4 GiB");
     checkJson(jsonText(bytes));
 
@@ -404,7 +394,7 @@ void loadGltf(const std::filesystem::path& file, const glm::dmat4& objectToWorld
     loader.SetFsCallbacks(fs);
     tinygltf::Model model;
     std::string err, warn;
-    const std::string baseDir = file.parent_path().string();
+    const std::string baseDir = baseDirectory.string();
     const bool ok = isGlb(bytes)
                         ? loader.LoadBinaryFromMemory(&model, &err, &warn, bytes.data(),
                                                       static_cast<unsigned int>(bytes.size()), baseDir)

@@ -2,6 +2,7 @@
 // glTF 2.0 (.gltf with external or data-URI buffers, and .glb) geometry via tinygltf:
 // every triangle primitive of every node the default scene reaches, in world space.
 #include "scene/geometry.h"
+#include "scene/mesh_file.h"
 
 #include <glm/glm.hpp>
 
@@ -14,24 +15,21 @@
 namespace srbf::scene {
 
 // What is wrong with a glTF file (the message does not repeat the file's name).
-class GltfError : public std::runtime_error {
+class GltfError : public MeshError {
 public:
-    using std::runtime_error::runtime_error;
+    using MeshError::MeshError;
 };
 
-struct GltfStats {
-    std::size_t primitives = 0;          // triangle primitives read (one per node instance)
-    std::size_t skippedPrimitives = 0;   // points and lines: not surfaces, skipped
-    std::vector<std::filesystem::path> files;  // the external files the glTF named and we read
-};
+using GltfStats = MeshStats;
 
 // Extensions a file may list in extensionsRequired: they change nothing we read
 // (materials and textures are ignored; the scene file assigns materials).
 bool gltfExtensionSupported(const std::string& name);
 
-// Appends the file's triangles to `out`, each vertex mapped by objectToWorld * (the node's
-// world transform). Throws GltfError on anything it cannot read faithfully.
-void loadGltf(const std::filesystem::path& file, const glm::dmat4& objectToWorld,
-              ObjectGeometry& out, GltfStats& stats);
+// Appends the triangles of the .gltf or .glb file `bytes` (external files resolved against
+// baseDirectory) to `out`, each vertex mapped by objectToWorld * (the node's world transform).
+// Throws GltfError on anything it cannot read faithfully. (loadMesh reads files of any format.)
+void loadGltf(const std::vector<unsigned char>& bytes, const std::filesystem::path& baseDirectory,
+              const glm::dmat4& objectToWorld, ObjectGeometry& out, GltfStats& stats);
 
 }  // namespace srbf::scene

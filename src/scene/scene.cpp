@@ -2,7 +2,7 @@
 #include "scene/scene.h"
 
 #include "scene/geometry.h"
-#include "scene/gltf.h"
+#include "scene/mesh_file.h"
 #include "io/files.h"
 
 #include <nlohmann/json.hpp>
@@ -473,10 +473,10 @@ private:
             if (const json* mesh = optional(o, "mesh")) {
                 geoPath = keyPath(p, "mesh");
                 const fs::path f = file(*mesh, geoPath);
-                GltfStats stats;
+                MeshStats stats;
                 try {
-                    loadGltf(f, m, geo, stats);
-                } catch (const GltfError& e) {
+                    loadMesh(f, m, geo, stats);
+                } catch (const MeshError& e) {
                     fail(geoPath, f.string() + ": " + e.what());
                 }
                 scene.skippedPrimitives += stats.skippedPrimitives;
