@@ -740,13 +740,7 @@ io::BrdfTable loadBrdfInput(const std::string& spec) {
         if (v.size() != 3) throw std::runtime_error(spec + ": expected lambert:R,G,B or lambert:A");
         return io::makeLambert(glm::vec3(v[0], v[1], v[2]));
     }
-    const std::filesystem::path p(spec);
-    std::string ext = p.extension().string();
-    std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
-    if (ext == ".brdf") return io::loadCornell(p);
-    if (ext == ".binary") return io::loadMerl(p);
-    throw std::runtime_error(spec + ": unknown BRDF format '" + ext +
-                             "' (expected .brdf (Cornell), .binary (MERL) or lambert:R,G,B)");
+    return io::loadMeasured(spec);
 }
 
 std::uint64_t hashBrdfTable(const io::BrdfTable& table) {

@@ -4,6 +4,7 @@ add_library(srbf_io STATIC
   io/files.cpp
   io/image_compare.cpp
   io/brdf.cpp
+  io/rgl_bsdf.cpp
 )
 target_include_directories(srbf_io PUBLIC ${CMAKE_SOURCE_DIR}/src)
 target_include_directories(srbf_io PRIVATE ${STB_INCLUDE_DIR})

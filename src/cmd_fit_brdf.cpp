@@ -1,6 +1,6 @@
 // `srbf fit brdf FILE --lobes N --out OUT`: scattered Gaussian SRBF lobes of rho * cos for
 // each theta_o bin of a measured BRDF (Tsai et al. 2008, section 4, eq. 9), written as a BRDF
-// lobe file (fit/brdf_lobe_file.h). FILE: Cornell .brdf, MERL .binary, or lambert:R,G,B.
+// lobe file (fit/brdf_lobe_file.h). FILE: Cornell .brdf, MERL .binary, RGL .bsdf, or lambert:R,G,B.
 #include <chrono>
 #include <cstdio>
 #include <memory>
@@ -59,7 +59,7 @@ void addFitBrdf(CLI::App& fitGroup) {
     fit::BrdfFitOptions& o = a->options;
     CLI::App* cmd = fitGroup.add_subcommand(
         "brdf", "Fit a measured isotropic BRDF: N lobes of rho*cos per theta_o bin (fit/brdf_fit.h)");
-    cmd->add_option("FILE", a->input, "Cornell .brdf, MERL .binary, or lambert:R,G,B (albedo in [0, 1])")->required();
+    cmd->add_option("FILE", a->input, "Cornell .brdf, MERL .binary, RGL .bsdf, or lambert:R,G,B (albedo in [0, 1])")->required();
     cmd->add_option("--out,-o", a->out, "BRDF lobe file to write")->required();
     cmd->add_option("--lobes,-n", o.lobes, "lobes per theta_o bin (1.." + std::to_string(fit::kMaxBrdfLobes) + ")")
         ->capture_default_str();

@@ -30,6 +30,7 @@ srbf_test(test_preview   SOURCES test_preview.cpp  LIBS srbf_preview TIMEOUT 300
 add_dependencies(test_preview srbf)
 srbf_test(test_fit      SOURCES test_fit.cpp      LIBS srbf_fit LABELS unit)
 srbf_test(test_brdf     SOURCES test_brdf.cpp     LIBS srbf_io srbf_fit LABELS unit)
+srbf_test(test_rgl      SOURCES test_rgl.cpp      LIBS srbf_io LABELS unit statistical)
 srbf_test(test_trace    SOURCES test_trace.cpp    LIBS srbf_gpu srbf_accel srbf_scene LABELS gpu)
 srbf_test(test_scene    SOURCES test_scene.cpp    LIBS srbf_scene nlohmann_json::nlohmann_json ZLIB::ZLIB LABELS unit)
 srbf_test(test_render   SOURCES test_render.cpp   LIBS srbf_render LABELS gpu)
@@ -41,7 +42,7 @@ srbf_test(test_fuzz SOURCES test_fuzz.cpp LIBS srbf_scene srbf_io srbf_fit LABEL
 # -DSRBF_LIBFUZZER=ON (top-level CMakeLists.txt): one libFuzzer binary per target, fuzz_<target>;
 # run e.g. `build-fuzz/tests/fuzz_scene -max_total_time=600 CORPUS_DIR`.
 if(SRBF_LIBFUZZER)
-  foreach(target scene gltf ply ply_ascii obj exr hdr cornell env_lobes)
+  foreach(target scene gltf ply ply_ascii obj exr hdr cornell rgl env_lobes)
     add_executable(fuzz_${target} test_fuzz.cpp)
     target_link_libraries(fuzz_${target} PRIVATE srbf_scene srbf_io srbf_fit)
     target_compile_definitions(fuzz_${target} PRIVATE SRBF_LIBFUZZER SRBF_FUZZ_TARGET="${target}"

@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <functional>
 #include <random>
 #include <vector>
@@ -19,6 +20,7 @@
 #include "mesh_util.h"
 #include "render/prepared_scene.h"
 #include "render/renderer.h"
+#include "rgl_util.h"
 
 using namespace srbf;
 
@@ -156,7 +158,7 @@ void checkUnbiased(const std::vector<io::Image>& images, const std::vector<scene
     Brdf f = [&](vec3, vec3) { return albedo / float(M_PI); };
     io::BrdfTable table;
     if (!measured.empty()) {
-        table = io::loadCornell(measured);
+        table = io::loadMeasured(measured);
         f = [&](vec3 wi, vec3 wo) { return table.eval(wi, wo); };
     }
     double ref[3];
@@ -198,8 +200,8 @@ void checkUnbiased(const std::vector<io::Image>& images, const std::vector<scene
 
 // Every pixel is an independent estimate of the same integral (the Sobol' sampler scrambles
 // each pixel independently), so the image mean has a known standard error. |z| <= 4 over the
-// 198 (case, sampler, channel) triples of these three tests fails a correct estimator with
-// probability < 1.3e-2.
+// 216 (case, sampler, channel) triples of these four tests fails a correct estimator with
+// probability < 1.4e-2.
 TEST_F(EstimatorTest, EveryMethodConvergesUnderASmoothSky) {
     const io::Image sky = makeMap(64, 32, [](int x, int y) { return vec3(0.3f + 0.01f * y, 0.4f, 0.5f + 0.005f * x); });
     checkUnbiased({sky}, {{save("sky.exr", sky), test::rotationY(30.0f), 1.0f}},
@@ -261,6 +263,26 @@ TEST_F(EstimatorTest, MeasuredGarnetRedConvergesWithEveryMethod) {
                    {"srbf products", kMethodSrbf, kHeuristicPower, 128, kSrbfProducts}},
                   std::filesystem::path(SRBF_SCENES) / "brdf" / "garnet_red.brdf",
                   test::rotationY(30.0f) * latlongTexelDirection(23, 10, 64, 32));
+}
+
+TEST_F(EstimatorTest, MeasuredRglConvergesWithEveryMethod) {
+    // An RGL .bsdf (the analytic GGX model of rgl_util.h) through the scene's measured path:
+    // read, tabulated, sampled like the other formats.
+    const std::filesystem::path file = test::tmpDir() / "ggx_rgb.bsdf";
+    {
+        std::ofstream out(file, std::ios::binary);
+        out << test::tensorFile(test::ggxModelFields());
+        ASSERT_TRUE(out.good());
+    }
+    const io::Image sky = makeMap(64, 32, [](int x, int y) {
+        const bool patch = y >= 8 && y < 12 && x >= 20 && x < 26;
+        return vec3(0.3f + 0.01f * y, 0.4f, 0.5f + 0.005f * x) + (patch ? vec3(30.0f, 25.0f, 20.0f) : vec3(0.0f));
+    });
+    checkUnbiased({sky}, {{save("sky_patch.exr", sky), test::rotationY(30.0f), 1.0f}},
+                  {{"brdf", kMethodBrdf, kHeuristicPower, 2048},
+                   {"mis power", kMethodMis, kHeuristicPower, 64},
+                   {"srbf", kMethodSrbf, kHeuristicPower, 64}},
+                  file, test::rotationY(30.0f) * latlongTexelDirection(23, 10, 64, 32));
 }
 
 TEST_F(EstimatorTest, MapOrientationFollowsTheConvention) {

@@ -27,6 +27,8 @@
 #include "fit/lobe_file.h"
 #include "io/brdf.h"
 #include "io/image.h"
+#include "io/rgl_bsdf.h"
+#include "rgl_util.h"
 #include "scene/mesh_file.h"
 #include "scene/scene.h"
 
@@ -189,6 +191,26 @@ const std::vector<Target>& targets() {
              return text(out);
          },
          [](const fs::path& p) { (void)srbf::io::readCornellSamples(p); }},
+        {"rgl", ".bsdf",
+         [] {
+             // A small isotropic RGB file: 2 measured theta_o, 3 x 3 and 4 x 4 grids.
+             using srbf::test::floats;
+             const std::vector<float> grid9(9, 0.5f), grid2x16(2 * 16, 1.0f), rgb(2 * 3 * 9, 0.3f);
+             return text(srbf::test::tensorFile(
+                 {srbf::test::bytes("description", std::string("fuzz seed") + '\0'), floats("phi_i", {1}, {0.0f}),
+                  floats("theta_i", {2}, {0.0f, 1.2f}), floats("sigma", {2, 3}, {1, 0.8f, 0.5f, 1, 0.8f, 0.5f}),
+                  floats("ndf", {2, 3}, {2, 1, 0.1f, 2, 1, 0.1f}), floats("vndf", {1, 2, 4, 4}, grid2x16),
+                  floats("luminance", {1, 2, 3, 3}, std::vector<float>(18, 1.0f)), floats("rgb", {1, 2, 3, 3, 3}, rgb),
+                  srbf::test::bytes("jacobian", std::string("\x01", 1))}));
+         },
+         [](const fs::path& p) {
+             // The parser, then every lookup path (tabulating the whole table is too slow here).
+             const srbf::io::RglBsdf b(p);
+             const glm::dvec3 wo(0.3, 0.2, 0.93), wi(-0.5, 0.1, 0.86);
+             (void)b.eval(wi, wo);
+             (void)b.pdf(wi, wo);
+             (void)b.sample(wo, glm::dvec2(0.3, 0.7));
+         }},
         {"env_lobes", ".lobes",
          [] {
              srbf::fit::EnvLobeFile file;
@@ -295,6 +317,6 @@ TEST_P(Fuzz, ReaderSurvivesMutatedInputs) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Readers, Fuzz, ::testing::Values("scene", "gltf", "ply", "ply_ascii", "obj", "exr", "hdr", "cornell",
-                                                            "env_lobes"),
+                                                            "rgl", "env_lobes"),
                          [](const ::testing::TestParamInfo<std::string>& info) { return info.param; });
 #endif

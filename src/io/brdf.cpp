@@ -1,5 +1,7 @@
 #include "io/brdf.h"
 
+#include "io/rgl_bsdf.h"
+
 #include <algorithm>
 #include <cctype>
 #include <charconv>
@@ -155,6 +157,16 @@ BrdfTable tabulate(std::uint32_t nThetaH, std::uint32_t nThetaD, std::uint32_t n
                 for (int c = 0; c < 3; ++c) t.rgb[3 * cell + c] = float(v[c]);
             }
     return t;
+}
+
+BrdfTable loadMeasured(const std::filesystem::path& path) {
+    std::string ext = path.extension().string();
+    std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+    if (ext == ".brdf") return loadCornell(path);
+    if (ext == ".binary") return loadMerl(path);
+    if (ext == ".bsdf") return loadRgl(path);
+    throw BrdfError(path.string() + ": unknown measured BRDF format '" + path.extension().string() +
+                    "' (known: .brdf Cornell, .binary MERL, .bsdf RGL)");
 }
 
 BrdfTable makeLambert(glm::vec3 albedo) {

@@ -1,6 +1,6 @@
 #pragma once
-// Measured isotropic BRDFs: Cornell .brdf (spectral, scattered samples), MERL .binary (dense)
-// and Lambert, all turned into one in-memory form, a dense RGB table in half/difference angles
+// Measured isotropic BRDFs: Cornell .brdf (spectral, scattered samples), MERL .binary (dense),
+// RGL .bsdf (io/rgl_bsdf.h) and Lambert, all turned into one in-memory form, a dense RGB table in half/difference angles
 // that the GPU kernels and the CPU reference evaluate with the same code
 // (shaders/lib/brdf_table.glsl). Also a MERL writer and the ABC analytic model of the MERL
 // fits, so that tests can make MERL files from a known function.
@@ -178,6 +178,12 @@ private:
 BrdfTable loadCornell(const std::filesystem::path& path, CornellReport* report = nullptr,
                       std::uint32_t nThetaH = kMerlThetaH, std::uint32_t nThetaD = kMerlThetaD,
                       std::uint32_t nPhiD = kMerlPhiD);
+
+// ---- Any measured file ---------------------------------------------------------------------
+// Reads a measured BRDF as a table, by its extension (any case): .brdf (Cornell, loadCornell),
+// .binary (MERL, loadMerl) or .bsdf (RGL, loadRgl in io/rgl_bsdf.h). Throws BrdfError naming
+// the file, for an unknown extension too.
+BrdfTable loadMeasured(const std::filesystem::path& path);
 
 // ---- Lambert -------------------------------------------------------------------------------
 // albedo / pi everywhere: a 1 x 1 x 1 table.

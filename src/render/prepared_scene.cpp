@@ -52,13 +52,7 @@ PreparedScene prepareScene(const scene::Scene& scene) {
             g = same->second;
             g.albedo = glm::vec4(m.albedo, 0.0f);
         } else if (m.type == scene::Material::Type::Measured) {
-            const std::string ext = m.file.extension().string();
-            io::BrdfTable table;
-            if (ext == ".brdf") table = io::loadCornell(m.file);
-            else if (ext == ".binary") table = io::loadMerl(m.file);
-            else
-                throw std::runtime_error(m.file.string() + ": unknown measured BRDF format '" + ext +
-                                         "' (known: .brdf Cornell, .binary MERL) for material '" + m.name + "'");
+            const io::BrdfTable table = io::loadMeasured(m.file);
             const std::uint32_t base = std::uint32_t(p.brdfTexels.size() / 3);
             p.brdfTexels.insert(p.brdfTexels.end(), table.rgb.begin(), table.rgb.end());
             const std::uint32_t offset = std::uint32_t(p.dist.size());
