@@ -40,6 +40,7 @@ add_executable(srbf
   cmd_info.cpp
   cmd_compare.cpp
   cmd_render.cpp
+  cmd_merge.cpp
   cmd_preview.cpp
   render_args.cpp
   cmd_bench_methods.cpp
@@ -58,6 +59,7 @@ target_compile_definitions(srbf PRIVATE SRBF_VERSION="${PROJECT_VERSION}" SRBF_B
 add_library(srbf_render STATIC
   render/prepared_scene.cpp
   render/renderer.cpp
+  render/accumulation.cpp
   render/distribution.cpp
   render/brdf_sampling.cpp
   render/srbf_lobes.cpp

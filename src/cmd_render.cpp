@@ -81,7 +81,7 @@ std::string settingsKey(const RenderArgs& a, const render::RenderOptions& o, con
 void addRender(CLI::App& app) {
     struct Args {
         RenderArgs common;
-        std::string out, png, resume;
+        std::string out, png, resume, samples;
         std::uint32_t spp = 64, sppPerPass = 4;
         double timeSeconds = 0.0;
         float exposure = 0.0f;
@@ -105,6 +105,10 @@ void addRender(CLI::App& app) {
                     "reached is printed and stored in the EXR")
         ->check(CLI::Range(1e-3, 1e7));
     cmd->add_flag("--quiet,-q", args->quiet, "No progress on stderr");
+    cmd->add_option("--samples", args->samples,
+                    "A:B: render only the sample indices A to B-1 of every pixel (a shard; --spp is then B - A and "
+                    "ignored); `srbf merge` adds shards of one render back up, bit-identical to one render where A and B "
+                    "are multiples of --spp-per-pass (or B the end)");
     cmd->add_option("--resume", args->resume,
                     "Continue an EXR this command wrote (stopped early, or with fewer samples) to --spp, with the same "
                     "settings: bit-identical to an uninterrupted render on the same device; --out may be the same file");
@@ -113,6 +117,17 @@ void addRender(CLI::App& app) {
         render::RenderOptions options = renderOptions(common);
         options.spp = args->spp;
         options.sppPerPass = args->sppPerPass;
+        std::uint32_t first = 0;  // the sample range [first, options.spp)
+        if (!args->samples.empty()) {
+            const auto range = parseSampleRange(args->samples);
+            if (!range) throw std::runtime_error("--samples " + args->samples + ": expected A:B with 0 <= A < B <= 1048576");
+            first = range->first;
+            options.spp = range->second;
+            if (first % options.sppPerPass != 0)
+                throw std::runtime_error("--samples " + args->samples + ": A must be a multiple of --spp-per-pass (" +
+                                         std::to_string(options.sppPerPass) + "), so that the passes are those of one render");
+            if (options.aov != kAovNone) throw std::runtime_error("--samples: an AOV has no samples to split");
+        }
         const std::filesystem::path out = args->out;
         std::filesystem::path png = args->png.empty() ? std::filesystem::path(out).replace_extension(".png")
                                                       : std::filesystem::path(args->png);
@@ -135,37 +150,37 @@ void addRender(CLI::App& app) {
             const std::string recorded = resumeFrom.metadataValue("srbf:settings");
             if (resumeFrom.sums.empty() || recorded.empty())
                 throw std::runtime_error("--resume " + args->resume + ": not an image srbf render wrote (no accumulation)");
-            if (recorded != settings) {
-                // Name the settings that differ: key=value tokens of one that the other lacks.
-                std::istringstream was(recorded), now(settings);
-                std::vector<std::string> a{std::istream_iterator<std::string>(was), {}}, b{std::istream_iterator<std::string>(now), {}};
-                std::string diff;
-                for (std::size_t i = 0; i < std::max(a.size(), b.size()); ++i)
-                    if (i >= a.size() || i >= b.size() || a[i] != b[i])
-                        diff += (diff.empty() ? "" : ", ") + (i < a.size() ? a[i] : "-") + " (now " +
-                                (i < b.size() ? b[i] : "-") + ")";
-                throw std::runtime_error("--resume " + args->resume + ": rendered with other settings: " + diff);
-            }
-            resumeSpp = std::uint32_t(std::stoul(resumeFrom.metadataValue("srbf:spp")));
-            if (resumeSpp >= options.spp)
-                throw std::runtime_error("--resume " + args->resume + ": already holds " + std::to_string(resumeSpp) +
-                                         " spp; ask for more with --spp");
+            if (recorded != settings)
+                throw std::runtime_error("--resume " + args->resume + ": rendered with other settings: " +
+                                         settingsDifference(recorded, settings));
+            const auto held = parseSampleRange(resumeFrom.metadataValue("srbf:samples"));
+            if (!held) throw std::runtime_error("--resume " + args->resume + ": no valid srbf:samples range recorded");
+            if (!args->samples.empty() && held->first != first)
+                throw std::runtime_error("--resume " + args->resume + ": holds samples " + resumeFrom.metadataValue("srbf:samples") +
+                                         ", which do not start at --samples' " + std::to_string(first));
+            first = held->first;
+            resumeSpp = held->second - held->first;
+            if (held->second >= options.spp)
+                throw std::runtime_error("--resume " + args->resume + ": already holds samples " +
+                                         resumeFrom.metadataValue("srbf:samples") + "; ask for more with --spp");
         }
+        const std::uint32_t start = first + resumeSpp;
         render::RenderStats stats;
         Progress progress(args->quiet);
         const double budgetMs = args->timeSeconds * 1000.0;
         stopRequested = 0;
         auto oldInt = std::signal(SIGINT, requestStop), oldTerm = std::signal(SIGTERM, requestStop);
-        io::Image image = renderer.render(options, &stats, [&](std::uint32_t spp, double wallMs) {
-            progress.update(spp, options.spp, wallMs, budgetMs > 0.0, budgetMs);
+        io::Image image = renderer.render(options, &stats, [&](std::uint32_t next, double wallMs) {
+            progress.update(next - first, options.spp - first, wallMs, budgetMs > 0.0, budgetMs);
             return !stopRequested && !(budgetMs > 0.0 && wallMs >= budgetMs);
-        }, args->resume.empty() ? nullptr : &resumeFrom, resumeSpp);
+        }, args->resume.empty() ? nullptr : &resumeFrom, start, resumeSpp);
         std::signal(SIGINT, oldInt);
         std::signal(SIGTERM, oldTerm);
-        const bool partial = stats.spp < (options.aov ? 1u : options.spp);
+        const std::uint32_t requested = options.aov ? 1u : options.spp - first;
+        const bool partial = stats.spp < requested;
         const std::string what = common.aov == "none" ? common.method : "aov " + common.aov;
         std::printf("rendered %dx%d, %s, %u spp%s on %s: GPU %.1f ms, wall %.1f ms\n", image.width, image.height,
-                    what.c_str(), stats.spp, partial ? (" of " + std::to_string(options.spp)).c_str() : "",
+                    what.c_str(), stats.spp, partial ? (" of " + std::to_string(requested)).c_str() : "",
                     context.info().name.c_str(), stats.gpuMs, stats.wallMs);
         if (stopRequested) std::fprintf(stderr, "srbf: interrupted: writing the %u spp rendered so far\n", stats.spp);
         image.metadata = {{"srbf:scene", common.scene},
@@ -173,7 +188,8 @@ void addRender(CLI::App& app) {
                           {"srbf:sampler", common.sampler},
                           {"srbf:seed", std::to_string(options.seed)},
                           {"srbf:spp", std::to_string(stats.spp)},
-                          {"srbf:spp_requested", std::to_string(options.aov ? 1u : options.spp)},
+                          {"srbf:spp_requested", std::to_string(requested)},
+                          {"srbf:samples", std::to_string(first) + ":" + std::to_string(options.aov ? 1u : stats.lastSample)},
                           {"srbf:partial", partial ? "yes" : "no"},
                           {"srbf:settings", settings},
                           {"srbf:device", context.info().name},

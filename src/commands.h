@@ -14,6 +14,7 @@ struct ExitStatus {
 void addInfo(CLI::App& app);
 void addCompare(CLI::App& app);
 void addRender(CLI::App& app);
+void addMerge(CLI::App& app);  // `srbf merge` (cmd_merge.cpp)
 void addPreview(CLI::App& app);  // `srbf preview` (cmd_preview.cpp; src/preview/)
 void addFit(CLI::App& app);  // `srbf fit env` (cmd_fit.cpp)
 void addFitBrdf(CLI::App& fitGroup);  // `srbf fit brdf` (cmd_fit_brdf.cpp), called by addFit

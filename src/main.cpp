@@ -15,6 +15,7 @@ int main(int argc, char** argv) {
     srbf::cli::addInfo(app);
     srbf::cli::addCompare(app);
     srbf::cli::addRender(app);
+    srbf::cli::addMerge(app);
     srbf::cli::addPreview(app);
     srbf::cli::addFit(app);
     srbf::cli::addBench(app);

@@ -1,6 +1,11 @@
 #include "render_args.h"
 
+#include <algorithm>
+#include <charconv>
 #include <cstdio>
+#include <iterator>
+#include <sstream>
+#include <vector>
 
 #include "render/renderer.h"
 #include "scene/scene.h"
@@ -145,6 +150,29 @@ render::PreparedScene loadPreparedScene(const RenderArgs& args, bool fitLobes,
         render::prepareSrbfLobes(scene, prepared, fit);
     }
     return prepared;
+}
+
+std::string settingsDifference(const std::string& was, const std::string& now) {
+    std::istringstream x(was), y(now);
+    const std::vector<std::string> a{std::istream_iterator<std::string>(x), {}}, b{std::istream_iterator<std::string>(y), {}};
+    std::string diff;
+    for (std::size_t i = 0; i < std::max(a.size(), b.size()); ++i)
+        if (i >= a.size() || i >= b.size() || a[i] != b[i])
+            diff += (diff.empty() ? "" : ", ") + (i < a.size() ? a[i] : "-") + " (now " + (i < b.size() ? b[i] : "-") + ")";
+    return diff;
+}
+
+std::optional<std::pair<std::uint32_t, std::uint32_t>> parseSampleRange(const std::string& text) {
+    const std::size_t colon = text.find(':');
+    if (colon == std::string::npos) return std::nullopt;
+    std::uint32_t a = 0, b = 0;
+    const char* s = text.data();
+    const auto ra = std::from_chars(s, s + colon, a);
+    const auto rb = std::from_chars(s + colon + 1, s + text.size(), b);
+    if (ra.ec != std::errc() || ra.ptr != s + colon || rb.ec != std::errc() || rb.ptr != s + text.size() || colon == 0 ||
+        !(a < b) || b > (1u << 20))
+        return std::nullopt;
+    return std::make_pair(a, b);
 }
 
 }  // namespace srbf::cli

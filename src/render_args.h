@@ -3,7 +3,9 @@
 // scene loading both do, so that the two commands cannot drift apart.
 #include <cstdint>
 #include <functional>
+#include <optional>
 #include <string>
+#include <utility>
 
 #include <CLI/CLI.hpp>
 
@@ -31,6 +33,13 @@ void addRenderArgs(CLI::App* cmd, RenderArgs& args, bool withMethod = true);
 
 // The options above as the renderer takes them (spp and sppPerPass left at their defaults).
 render::RenderOptions renderOptions(const RenderArgs& args);
+
+// "A:B" with 0 <= A < B <= 2^20 (a render's sample range, as --samples and srbf:samples
+// write it), or nullopt.
+std::optional<std::pair<std::uint32_t, std::uint32_t>> parseSampleRange(const std::string& text);
+
+// The key=value tokens in which two srbf:settings strings differ, as "was (now now)", ...
+std::string settingsDifference(const std::string& was, const std::string& now);
 
 // Loads and prepares args.scene, prints a one-line summary, and fits (or loads from the cache)
 // the SRBF lobes when `options` asks for --method srbf. checkScene, if given, sees the loaded

@@ -551,7 +551,59 @@ TEST(Cli, ResumedRenderIsBitIdenticalToAnUninterruptedOne) {
     EXPECT_NE(r.err.find("seed=0 (now seed=5)"), std::string::npos) << r.err;
     r = runSrbf({"render", scene.string(), "--spp", "32", "--resume", part.string(), "--out", (dir / "x.exr").string()}, dir);
     EXPECT_NE(r.rc, 0);
-    EXPECT_NE(r.err.find("already holds 32 spp"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("already holds samples 0:32"), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(dir / "x.exr"));
+}
+
+TEST(Cli, ShardsMergeBitIdenticalToOneRender) {
+    const fs::path dir = scratch();
+    const fs::path scene = writeScene(dir);
+    auto render = [&](const std::vector<std::string>& extra, const fs::path& out) {
+        std::vector<std::string> args = {"render", scene.string(), "--method", "mis", "--spp-per-pass", "4", "--no-png",
+                                         "--out", out.string()};
+        args.insert(args.end(), extra.begin(), extra.end());
+        const Result r = runSrbf(args, dir);
+        EXPECT_EQ(r.rc, 0) << r.err;
+    };
+    render({"--spp", "28"}, dir / "one.exr");
+    // Three shards, the last not ending on a pass boundary, merged in any order.
+    render({"--samples", "0:8"}, dir / "a.exr");
+    render({"--samples", "8:20"}, dir / "b.exr");
+    render({"--samples", "20:28"}, dir / "c.exr");
+    Result r = runSrbf({"merge", (dir / "m.exr").string(), (dir / "c.exr").string(), (dir / "a.exr").string(),
+                        (dir / "b.exr").string()},
+                       dir);
+    ASSERT_EQ(r.rc, 0) << r.err;
+    const Image one = srbf::io::readImage(dir / "one.exr"), merged = srbf::io::readImage(dir / "m.exr");
+    ASSERT_EQ(one.rgb.size(), merged.rgb.size());
+    EXPECT_EQ(std::memcmp(one.rgb.data(), merged.rgb.data(), one.rgb.size() * sizeof(float)), 0);
+    EXPECT_EQ(one.sums, merged.sums);
+    EXPECT_EQ(merged.metadataValue("srbf:samples"), "0:28");
+    EXPECT_EQ(merged.metadataValue("srbf:spp"), "28");
+    EXPECT_EQ(srbf::io::readImage(dir / "b.exr").metadataValue("srbf:spp"), "12");
+    // A merged file merges again, and a shard resumes to the end of its range.
+    render({"--samples", "20:24"}, dir / "c1.exr");
+    render({"--samples", "20:28", "--resume", (dir / "c1.exr").string()}, dir / "c2.exr");
+    r = runSrbf({"merge", (dir / "ab.exr").string(), (dir / "a.exr").string(), (dir / "b.exr").string()}, dir);
+    ASSERT_EQ(r.rc, 0) << r.err;
+    r = runSrbf({"merge", (dir / "m2.exr").string(), (dir / "ab.exr").string(), (dir / "c2.exr").string()}, dir);
+    ASSERT_EQ(r.rc, 0) << r.err;
+    EXPECT_EQ(srbf::io::readImage(dir / "m2.exr").sums, one.sums);
+
+    // Refused, with the reason: overlap, a gap, other settings, a shard start off the pass grid,
+    // an output that is a shard.
+    r = runSrbf({"merge", (dir / "x.exr").string(), (dir / "a.exr").string(), (dir / "ab.exr").string()}, dir);
+    EXPECT_NE(r.rc, 0);
+    EXPECT_NE(r.err.find("overlap"), std::string::npos) << r.err;
+    r = runSrbf({"merge", (dir / "x.exr").string(), (dir / "a.exr").string(), (dir / "c.exr").string()}, dir);
+    EXPECT_NE(r.err.find("samples 8:20 are in no shard"), std::string::npos) << r.err;
+    render({"--samples", "8:20", "--seed", "3"}, dir / "b3.exr");
+    r = runSrbf({"merge", (dir / "x.exr").string(), (dir / "a.exr").string(), (dir / "b3.exr").string()}, dir);
+    EXPECT_NE(r.err.find("seed=0 (now seed=3)"), std::string::npos) << r.err;
+    r = runSrbf({"render", scene.string(), "--samples", "2:8", "--out", (dir / "x.exr").string()}, dir);
+    EXPECT_NE(r.err.find("multiple of --spp-per-pass"), std::string::npos) << r.err;
+    r = runSrbf({"merge", (dir / "a.exr").string(), (dir / "a.exr").string(), (dir / "b.exr").string()}, dir);
+    EXPECT_NE(r.rc, 0);
     EXPECT_FALSE(fs::exists(dir / "x.exr"));
 }
 

@@ -531,8 +531,8 @@ TEST(WriteExr, FloatRoundTripIsExact) {
     img.texel(1, 0)[1] = 3.0e38f;
     img.texel(2, 0)[2] = std::numeric_limits<float>::quiet_NaN();
     img.metadata = {{"srbf:spp", "64"}, {"srbf:method", "srbf (ris)"}};
-    img.sums.resize(std::size_t(w) * h * 4);
-    for (float& v : img.sums) v = u(rng);
+    img.sums.resize(std::size_t(w) * h * srbf::io::kSumWordsPerPixel);
+    for (std::uint32_t& v : img.sums) v = std::uint32_t(rng());
     const fs::path p = scratch() / "out.exr";
     srbf::io::writeExr(p, img);
 
@@ -553,7 +553,7 @@ TEST(WriteExr, FloatRoundTripIsExact) {
     };
     EXPECT_EQ(sorted(back.metadata), sorted(img.metadata));
     ASSERT_EQ(back.sums.size(), img.sums.size());
-    EXPECT_EQ(std::memcmp(back.sums.data(), img.sums.data(), img.sums.size() * sizeof(float)), 0);
+    EXPECT_EQ(back.sums, img.sums);
     EXPECT_EQ(std::distance(fs::directory_iterator(p.parent_path()), fs::directory_iterator()), 1);
 }
 

@@ -35,6 +35,15 @@ namespace {
     throw ImageError(path.string() + ": " + what);
 }
 
+// The EXR channels of Image::sums, in their order within a pixel.
+std::vector<std::string> sumChannelNames() {
+    std::vector<std::string> names;
+    for (const char* c : {"R", "G", "B"})
+        for (int k = 0; k < 4; ++k) names.push_back(std::string("srbf.sum.") + c + std::to_string(k));
+    names.push_back("srbf.sum.dropped");
+    return names;
+}
+
 enum class Format { Exr, Hdr };
 
 // The format comes from the first bytes, never from the name: a text file called x.exr must
@@ -103,14 +112,18 @@ Image readExr(const std::filesystem::path& path) {
         } else {
             fb.insert("Y", Imf::Slice::Make(Imf::FLOAT, image.rgb.data(), dw, xs, ys));
         }
-        const bool hasSums = channels.findChannel("srbf.sum.R") && channels.findChannel("srbf.sum.G") &&
-                             channels.findChannel("srbf.sum.B") && channels.findChannel("srbf.sum.dropped");
+        const std::vector<std::string> sumNames = sumChannelNames();
+        bool hasSums = true;
+        for (const std::string& n : sumNames) {
+            const Imf::Channel* ch = channels.findChannel(n);
+            hasSums = hasSums && ch && ch->type == Imf::UINT;
+        }
         if (hasSums) {
-            image.sums.assign(std::size_t(w) * std::size_t(h) * 4, 0.0f);
-            const char* names[4] = {"srbf.sum.R", "srbf.sum.G", "srbf.sum.B", "srbf.sum.dropped"};
-            for (int c = 0; c < 4; ++c)
-                fb.insert(names[c], Imf::Slice::Make(Imf::FLOAT, image.sums.data() + c, dw, 4 * sizeof(float),
-                                                     4 * sizeof(float) * std::size_t(w)));
+            image.sums.assign(std::size_t(w) * std::size_t(h) * kSumWordsPerPixel, 0u);
+            for (int c = 0; c < kSumWordsPerPixel; ++c)
+                fb.insert(sumNames[std::size_t(c)],
+                          Imf::Slice::Make(Imf::UINT, image.sums.data() + c, dw, kSumWordsPerPixel * sizeof(std::uint32_t),
+                                           kSumWordsPerPixel * sizeof(std::uint32_t) * std::size_t(w)));
         }
         file.setFrameBuffer(fb);
         file.readPixels(dw.min.y, dw.max.y);
@@ -278,16 +291,16 @@ Image readImage(const std::filesystem::path& path, TexelPolicy policy, TexelRepo
 
 void writeExr(const std::filesystem::path& path, const Image& image) {
     checkImage(path, image);
-    if (!image.sums.empty() && image.sums.size() != std::size_t(image.width) * std::size_t(image.height) * 4)
+    if (!image.sums.empty() && image.sums.size() != std::size_t(image.width) * std::size_t(image.height) * kSumWordsPerPixel)
         fail(path, "cannot write: the accumulation does not match the image's size");
     try {
         writeFileAtomically(path, [&](const std::filesystem::path& tmp) {
             Imf::Header header(image.width, image.height);
             header.compression() = Imf::ZIP_COMPRESSION;
-            const char* sumNames[4] = {"srbf.sum.R", "srbf.sum.G", "srbf.sum.B", "srbf.sum.dropped"};
+            const std::vector<std::string> sumNames = sumChannelNames();
             for (const char* c : {"R", "G", "B"}) header.channels().insert(c, Imf::Channel(Imf::FLOAT));
             if (!image.sums.empty())
-                for (const char* c : sumNames) header.channels().insert(c, Imf::Channel(Imf::FLOAT));
+                for (const std::string& c : sumNames) header.channels().insert(c, Imf::Channel(Imf::UINT));
             for (const auto& [name, value] : image.metadata) header.insert(name, Imf::StringAttribute(value));
             Imf::OutputFile file(tmp.c_str(), header);
             Imf::FrameBuffer fb;
@@ -297,10 +310,11 @@ void writeExr(const std::filesystem::path& path, const Image& image) {
             fb.insert("G", Imf::Slice(Imf::FLOAT, base + sizeof(float), xs, ys));
             fb.insert("B", Imf::Slice(Imf::FLOAT, base + 2 * sizeof(float), xs, ys));
             auto* sums = const_cast<char*>(reinterpret_cast<const char*>(image.sums.data()));
+            const std::size_t sx = kSumWordsPerPixel * sizeof(std::uint32_t);
             if (!image.sums.empty())
-                for (int c = 0; c < 4; ++c)
-                    fb.insert(sumNames[c], Imf::Slice(Imf::FLOAT, sums + c * sizeof(float), 4 * sizeof(float),
-                                                      4 * sizeof(float) * std::size_t(image.width)));
+                for (int c = 0; c < kSumWordsPerPixel; ++c)
+                    fb.insert(sumNames[std::size_t(c)], Imf::Slice(Imf::UINT, sums + c * sizeof(std::uint32_t), sx,
+                                                                   sx * std::size_t(image.width)));
             file.setFrameBuffer(fb);
             file.writePixels(image.height);
         });

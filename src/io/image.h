@@ -2,6 +2,7 @@
 // Image I/O: EXR (OpenEXR, every compression it supports) and Radiance .hdr in; float RGB
 // EXR and a tone-mapped sRGB PNG preview out. Outputs are written atomically.
 #include <cstddef>
+#include <cstdint>
 #include <filesystem>
 #include <stdexcept>
 #include <string>
@@ -16,6 +17,8 @@ public:
     using std::runtime_error::runtime_error;
 };
 
+inline constexpr int kSumWordsPerPixel = 13;
+
 // Linear RGB, 3 floats per texel, row-major, row 0 at the top of the image.
 struct Image {
     int width = 0;
@@ -24,9 +27,10 @@ struct Image {
     // EXR string attributes named "srbf:..." (what made the image: spp, method, seed, ...),
     // written by writeExr and read back by readImage.
     std::vector<std::pair<std::string, std::string>> metadata;
-    // A render's raw accumulation (per pixel: rgb sums and dropped samples), kept so that a
-    // partial render can be resumed exactly; written as channels srbf.sum.{R,G,B,dropped}.
-    std::vector<float> sums;
+    // A render's exact accumulation (render/accumulation.h: kSumWordsPerPixel words per
+    // pixel), kept so that a partial render can be resumed and shards merged exactly; written
+    // as UINT channels srbf.sum.{R0..R3, G0..G3, B0..B3, dropped}.
+    std::vector<std::uint32_t> sums;
 
     // The value of metadata `key`, "" if absent.
     std::string metadataValue(const std::string& key) const {

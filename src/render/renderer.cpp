@@ -1,5 +1,7 @@
 #include "render/renderer.h"
 
+#include "render/accumulation.h"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -225,48 +227,58 @@ double Renderer::renderPass(gpu::Buffer& accum, const RenderOptions& options, st
 }
 
 io::Image Renderer::render(const RenderOptions& options, RenderStats* stats, const PassCallback& afterPass,
-                           const io::Image* resume, std::uint32_t resumeSpp) {
+                           const io::Image* resume, std::uint32_t firstSample, std::uint32_t resumeSamples) {
     const scene::Camera& cam = scene_.camera;
     if (options.spp == 0) throw std::invalid_argument("--spp must be at least 1");
 
     const std::size_t pixels = std::size_t(cam.width) * std::size_t(cam.height);
     gpu::Buffer accum = createAccumulation();
+    const std::vector<glm::vec4> zeros(pixels, glm::vec4(0.0f));
 
     const auto start = std::chrono::steady_clock::now();
     RenderStats s;
     const std::uint32_t resumedBefore = resumedDispatches_;
-    const bool budget = options.gpuBudgetMs > 0.0 && options.aov == kAovNone;
-    const std::uint32_t target = options.aov != kAovNone ? 1u : options.spp;
+    const bool aov = options.aov != kAovNone;
+    const bool budget = options.gpuBudgetMs > 0.0 && !aov;
+    const std::uint32_t target = aov ? 1u : options.spp;
     const std::uint32_t perPass = budget ? std::max(1u, options.sppPerPass) : std::max(1u, std::min(options.sppPerPass, target));
-    std::uint32_t total = 0;
+    if (!aov && firstSample >= target) throw std::invalid_argument("the first sample must come before --spp");
+    Accumulation sum(pixels);
     if (resume) {
-        if (options.aov != kAovNone || budget) throw std::invalid_argument("an AOV or a GPU budget cannot be resumed");
-        if (resume->sums.size() != pixels * 4 || resumeSpp == 0 || resumeSpp >= target)
-            throw std::invalid_argument("the image to resume holds no accumulation of this size, or no samples to add");
-        accum.upload(resume->sums.data(), resume->sums.size() * sizeof(float));
-        total = resumeSpp;
+        if (aov || budget) throw std::invalid_argument("an AOV or a GPU budget cannot be resumed");
+        if (resume->sums.size() != pixels * kSumWords || resumeSamples == 0)
+            throw std::invalid_argument("the image to resume holds no accumulation of this size, or no samples");
+        sum = Accumulation(resume->sums, pixels);
     }
-    while (budget ? s.gpuMs < options.gpuBudgetMs : total < target) {
-        const std::uint32_t n = budget ? perPass : std::min(perPass, target - total);
-        s.gpuMs += renderPass(accum, options, total, n);
-        total += n;
+    std::uint32_t next = aov ? 0u : firstSample;
+    // Passes on the grid of multiples of the pass size (a start off it gets a short first pass),
+    // each into a zeroed buffer, then added exactly (render/accumulation.h); an AOV pass writes
+    // its values, which are kept as they are.
+    std::vector<glm::vec4> pass;
+    while (budget ? s.gpuMs < options.gpuBudgetMs : next < target) {
+        const std::uint32_t toGrid = perPass - next % perPass;
+        const std::uint32_t n = budget ? toGrid : std::min(toGrid, target - next);
+        accum.upload(std::span<const glm::vec4>(zeros));
+        s.gpuMs += renderPass(accum, options, next, n);
+        next += n;
+        pass = accum.download<glm::vec4>(pixels);
+        if (!aov) sum.addPass(pass);
         if (afterPass &&
-            !afterPass(total, std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count()))
+            !afterPass(next, std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count()))
             break;
     }
-    s.spp = total;
+    s.lastSample = next;
+    s.spp = aov ? 1u : resumeSamples * (resume ? 1u : 0u) + (next - firstSample);
     s.resumedDispatches = resumedDispatches_ - resumedBefore;
-    std::vector<glm::vec4> sums = accum.download<glm::vec4>(pixels);
     s.wallMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
 
     io::Image image(cam.width, cam.height);
-    const float scale = options.aov != kAovNone ? 1.0f : 1.0f / float(total);
     for (std::size_t i = 0; i < pixels; ++i) {
-        for (int c = 0; c < 3; ++c) image.rgb[3 * i + c] = sums[i][c] * scale;
-        if (options.aov == kAovNone) s.droppedSamples += std::uint64_t(sums[i].w);
+        const glm::vec3 v = aov ? glm::vec3(pass[i]) : sum.mean(i, s.spp);
+        for (int c = 0; c < 3; ++c) image.rgb[3 * i + c] = v[c];
+        if (!aov) s.droppedSamples += sum.dropped(i);
     }
-    if (options.aov == kAovNone)
-        image.sums.assign(reinterpret_cast<const float*>(sums.data()), reinterpret_cast<const float*>(sums.data()) + 4 * pixels);
+    if (!aov) image.sums = sum.words();
     if (stats) *stats = s;
     return image;
 }

@@ -18,7 +18,8 @@ struct RenderStats {
     double gpuMs = 0.0;   // sum of the passes' GPU time
     double wallMs = 0.0;  // including submission and waits
     std::uint64_t droppedSamples = 0;  // non-finite samples replaced by 0
-    std::uint32_t spp = 0;             // samples per pixel rendered (with a GPU budget: as many as fit)
+    std::uint32_t spp = 0;             // samples per pixel in the image (with a GPU budget: as many as fit)
+    std::uint32_t lastSample = 0;      // the sample index after the last rendered
     std::uint32_t resumedDispatches = 0;  // extra dispatches for passes the driver's loop limit cut short
 };
 
@@ -40,16 +41,19 @@ class Renderer {
 public:
     Renderer(gpu::Context& context, const PreparedScene& scene);
 
-    // Renders options.spp samples per pixel in passes (or passes until options.gpuBudgetMs).
-    // afterPass, if given, is called after every pass with the samples per pixel so far and the
-    // wall time; returning false stops there, and the image holds the samples rendered.
+    // Renders the sample indices firstSample .. options.spp - 1 of every pixel in passes on the
+    // grid of multiples of options.sppPerPass (or passes until options.gpuBudgetMs): where
+    // firstSample is on that grid, the passes are those of a render from 0, and the exact
+    // accumulation (render/accumulation.h) of the ranges adds up to the bits of one render.
+    // afterPass, if given, is called after every pass with the next sample index and the wall
+    // time; returning false stops there, and the image holds the samples rendered.
     // `resume`, if given, is an image this renderer wrote with the same options and stopped
-    // early: its accumulation (io::Image::sums) and its `resumeSpp` samples are the start, so
-    // that the result is bit-identical to an uninterrupted render. The image returned carries
-    // its accumulation (not for AOVs).
-    using PassCallback = std::function<bool(std::uint32_t spp, double wallMs)>;
+    // early: its accumulation (io::Image::sums) of `resumeSamples` samples is added to, from
+    // firstSample on, so that the result is bit-identical to an uninterrupted render. The
+    // image returned carries its accumulation (not for AOVs).
+    using PassCallback = std::function<bool(std::uint32_t nextSample, double wallMs)>;
     io::Image render(const RenderOptions& options, RenderStats* stats = nullptr, const PassCallback& afterPass = {},
-                     const io::Image* resume = nullptr, std::uint32_t resumeSpp = 0);
+                     const io::Image* resume = nullptr, std::uint32_t firstSample = 0, std::uint32_t resumeSamples = 0);
 
     // Progressive rendering for callers that show the passes as they come (the preview);
     // render() is these two and a readback. createAccumulation: a zeroed buffer of one vec4 per
