@@ -1,8 +1,11 @@
 // `srbf info`: the Vulkan devices with the limits that matter here, and the build.
 #include <cstdio>
+#include <memory>
+#include <string>
 
 #include "commands.h"
 #include "gpu/context.h"
+#include "io/image.h"
 
 #ifndef SRBF_BUILD_TYPE
 #define SRBF_BUILD_TYPE "unknown"
@@ -11,8 +14,19 @@
 namespace srbf::cli {
 
 void addInfo(CLI::App& app) {
-    CLI::App* cmd = app.add_subcommand("info", "List Vulkan devices with the limits that matter here, and the build");
-    cmd->callback([] {
+    auto file = std::make_shared<std::string>();
+    CLI::App* cmd = app.add_subcommand(
+        "info", "List Vulkan devices with the limits that matter here, and the build; or what made an image (FILE)");
+    cmd->add_option("FILE", *file, "An EXR srbf wrote: print its size, its srbf: attributes and whether it holds an accumulation");
+    cmd->callback([file] {
+        if (!file->empty()) {
+            const io::Image image = io::readImage(*file, io::TexelPolicy::Raw);
+            std::printf("%s: %dx%d, %s\n", file->c_str(), image.width, image.height,
+                        image.sums.empty() ? "no accumulation (cannot be resumed or merged)"
+                                           : "exact accumulation (can be resumed and merged)");
+            for (const auto& [key, value] : image.metadata) std::printf("  %s = %s\n", key.c_str(), value.c_str());
+            return;
+        }
         std::printf("srbf %s, build type %s, Vulkan headers 1.%d.%d\n", SRBF_VERSION, SRBF_BUILD_TYPE,
                     VK_API_VERSION_MINOR(VK_HEADER_VERSION_COMPLETE), VK_HEADER_VERSION);
         const auto devices = gpu::Context::listDevices();

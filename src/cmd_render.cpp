@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <iterator>
 #include <sstream>
 #include <string>
@@ -13,6 +14,7 @@
 #include <unistd.h>
 
 #include "commands.h"
+#include "fit/hash.h"
 #include "gpu/context.h"
 #include "io/atomic_file.h"
 #include "io/files.h"
@@ -59,12 +61,26 @@ private:
     double lastMs_ = 0.0;
 };
 
+// FNV-1a of the files' bytes, in the order given (the scene's inputs: the scene file, maps,
+// BRDFs, meshes), so that a resumed render or a shard is refused when any of them changed.
+std::uint64_t hashFiles(const std::vector<std::filesystem::path>& files) {
+    fit::Fnv1a h;
+    std::vector<char> buffer(1 << 16);
+    for (const std::filesystem::path& f : files) {
+        std::ifstream in(f, std::ios::binary);
+        while (in.read(buffer.data(), std::streamsize(buffer.size())) || in.gcount() > 0) h.bytes(buffer.data(), std::size_t(in.gcount()));
+        if (in.bad()) throw std::runtime_error(f.string() + ": error while reading it");
+    }
+    return h.value;
+}
+
 // Everything a render's samples depend on, as recorded in its EXR (srbf:settings): a resumed
 // render must match it exactly to continue the same sample sequence.
-std::string settingsKey(const RenderArgs& a, const render::RenderOptions& o, const scene::Camera& cam) {
+std::string settingsKey(const RenderArgs& a, const render::RenderOptions& o, const scene::Camera& cam,
+                        std::uint64_t inputsHash) {
     std::ostringstream s;
     s.precision(9);
-    s << "scene=" << a.scene << " size=" << cam.width << "x" << cam.height << " method=" << a.method
+    s << "scene=" << a.scene << " inputs=" << std::hex << inputsHash << std::dec << " size=" << cam.width << "x" << cam.height << " method=" << a.method
       << " sampler=" << a.sampler << " seed=" << o.seed << " spp_per_pass=" << o.sppPerPass << " heuristic=" << a.heuristic
       << " mis_compensation=" << o.misCompensation << " keep=" << o.keepProducts << " srbf_technique=" << a.srbfTechnique
       << " srbf_env_share=" << o.srbfEnvShare << " srbf_min_sharpness=" << o.srbfMinBrdfSharpness
@@ -134,14 +150,16 @@ void addRender(CLI::App& app) {
         if (out.extension() != ".exr") throw std::runtime_error("--out " + out.string() + ": the output must be an .exr");
 
         // No output may overwrite an input or the other output (checked before any fit).
+        std::uint64_t inputsHash = 0;
         const render::PreparedScene prepared = loadPreparedScene(common, options, [&](const scene::Scene& scene) {
             std::vector<std::pair<std::string, std::filesystem::path>> outputs = {{"--out", out}};
             if (!args->noPng) outputs.emplace_back("--png", png);
             io::checkOutputs(outputs, scene.inputs);  // the image to resume may be replaced: it is read first
+            inputsHash = hashFiles(scene.inputs);
         });
         gpu::Context context(gpu::ContextOptions{.validation = common.validate, .device = common.device});
         render::Renderer renderer(context, prepared);
-        const std::string settings = settingsKey(common, options, prepared.camera);
+        const std::string settings = settingsKey(common, options, prepared.camera, inputsHash);
         io::Image resumeFrom;
         std::uint32_t resumeSpp = 0;
         if (!args->resume.empty()) {
@@ -183,7 +201,8 @@ void addRender(CLI::App& app) {
                     what.c_str(), stats.spp, partial ? (" of " + std::to_string(requested)).c_str() : "",
                     context.info().name.c_str(), stats.gpuMs, stats.wallMs);
         if (stopRequested) std::fprintf(stderr, "srbf: interrupted: writing the %u spp rendered so far\n", stats.spp);
-        image.metadata = {{"srbf:scene", common.scene},
+        image.metadata = {{"srbf:version", SRBF_VERSION},
+                          {"srbf:scene", common.scene},
                           {"srbf:method", what},
                           {"srbf:sampler", common.sampler},
                           {"srbf:seed", std::to_string(options.seed)},
@@ -193,7 +212,8 @@ void addRender(CLI::App& app) {
                           {"srbf:partial", partial ? "yes" : "no"},
                           {"srbf:settings", settings},
                           {"srbf:device", context.info().name},
-                          {"srbf:gpu_ms", std::to_string(stats.gpuMs)}};
+                          {"srbf:gpu_ms", std::to_string(stats.gpuMs)},
+                          {"srbf:wall_ms", std::to_string(stats.wallMs)}};
         if (stats.droppedSamples > 0)
             std::fprintf(stderr, "srbf: warning: %llu non-finite samples were replaced by 0\n",
                          static_cast<unsigned long long>(stats.droppedSamples));

@@ -605,6 +605,16 @@ TEST(Cli, ShardsMergeBitIdenticalToOneRender) {
     r = runSrbf({"merge", (dir / "a.exr").string(), (dir / "a.exr").string(), (dir / "b.exr").string()}, dir);
     EXPECT_NE(r.rc, 0);
     EXPECT_FALSE(fs::exists(dir / "x.exr"));
+    // An input that changed between shards (here the scene file itself, by one byte).
+    writeText(scene, readText(scene) + " ");
+    render({"--samples", "8:20"}, dir / "b_changed.exr");
+    r = runSrbf({"merge", (dir / "x.exr").string(), (dir / "a.exr").string(), (dir / "b_changed.exr").string()}, dir);
+    EXPECT_NE(r.err.find("inputs="), std::string::npos) << r.err;
+    // What made a file.
+    r = runSrbf({"info", (dir / "m.exr").string()}, dir);
+    EXPECT_EQ(r.rc, 0) << r.err;
+    EXPECT_NE(r.out.find("srbf:samples = 0:28"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("exact accumulation"), std::string::npos) << r.out;
 }
 
 TEST(Cli, FifosAreRefusedNotWaitedOn) {
