@@ -32,9 +32,13 @@ layout(local_size_x = 8, local_size_y = 8) in;
 layout(push_constant) uniform Push { RenderPush pc; };
 
 void main() {
-    uvec2 pixel = gl_GlobalInvocationID.xy;
-    if (pixel.x >= pc.image.x || pixel.y >= pc.image.y) return;
-    uint i = pixel.y * pc.image.x + pixel.x;
+    // The invocation's place in the region rendered (RenderPush.up.w, .forward.w), which indexes
+    // the accumulation; the pixel's place in the image keys its samples.
+    uint origin = floatBitsToUint(pc.up.w), size = floatBitsToUint(pc.forward.w);
+    uvec2 local = gl_GlobalInvocationID.xy;
+    if (local.x >= (size & 0xffffu) || local.y >= (size >> 16u)) return;
+    uvec2 pixel = local + uvec2(origin & 0xffffu, origin >> 16u);
+    uint i = local.y * (size & 0xffffu) + local.x;
     uint first = (pc.options2.w & kFlagResumePass) != 0u ? done[i] : 0u;
     if (first >= pc.image.w) return;
     uint last;

@@ -88,7 +88,8 @@ std::string settingsKey(const RenderArgs& a, const render::RenderOptions& o, con
       << " srbf_picks=" << o.srbfPicks << " srbf_target=" << a.srbfTarget << " srbf_proposal=" << a.srbfProposal
       << " srbf_compensation=" << o.srbfCompensation << " srbf_broad=" << a.srbfBroad
       << " oracle_candidates=" << o.oracleCandidates << " env_lobes=" << a.fit.envLobes
-      << " env_max_error=" << a.fit.envMaxError << " brdf_lobes=" << a.fit.brdfLobes << " brdf_bins=" << a.fit.brdfBins;
+      << " env_max_error=" << a.fit.envMaxError << " brdf_lobes=" << a.fit.brdfLobes << " brdf_bins=" << a.fit.brdfBins
+      << " crop=" << o.crop.x << "," << o.crop.y << "," << o.crop.z << "," << o.crop.w;
     return s.str();
 }
 
@@ -99,6 +100,7 @@ void addRender(CLI::App& app) {
         RenderArgs common;
         std::string out, png, resume, samples;
         std::uint32_t spp = 64, sppPerPass = 4;
+        std::vector<std::uint32_t> crop;
         double timeSeconds = 0.0;
         float exposure = 0.0f;
         bool noPng = false, quiet = false;
@@ -121,6 +123,11 @@ void addRender(CLI::App& app) {
                     "reached is printed and stored in the EXR")
         ->check(CLI::Range(1e-3, 1e7));
     cmd->add_flag("--quiet,-q", args->quiet, "No progress on stderr");
+    cmd->add_option("--crop", args->crop,
+                    "X0 Y0 X1 Y1: render only pixels X0 <= x < X1, Y0 <= y < Y1 (row 0 at the top), each with the "
+                    "samples it gets in the whole image; the EXR holds them as its data window within the whole "
+                    "image's display window, the PNG shows the crop alone")
+        ->expected(4);
     cmd->add_option("--samples", args->samples,
                     "A:B: render only the sample indices A to B-1 of every pixel (a shard; --spp is then B - A and "
                     "ignored); `srbf merge` adds shards of one render back up, bit-identical to one render where A and B "
@@ -133,6 +140,7 @@ void addRender(CLI::App& app) {
         render::RenderOptions options = renderOptions(common);
         options.spp = args->spp;
         options.sppPerPass = args->sppPerPass;
+        if (!args->crop.empty()) options.crop = glm::uvec4(args->crop[0], args->crop[1], args->crop[2], args->crop[3]);
         std::uint32_t first = 0;  // the sample range [first, options.spp)
         if (!args->samples.empty()) {
             const auto range = parseSampleRange(args->samples);
@@ -156,6 +164,11 @@ void addRender(CLI::App& app) {
             if (!args->noPng) outputs.emplace_back("--png", png);
             io::checkOutputs(outputs, scene.inputs);  // the image to resume may be replaced: it is read first
             inputsHash = hashFiles(scene.inputs);
+            try {
+                (void)render::renderRegion(scene.camera, options);  // before any fit
+            } catch (const std::invalid_argument& e) {
+                throw std::runtime_error(std::string("--") + e.what());
+            }
         });
         gpu::Context context(gpu::ContextOptions{.validation = common.validate, .device = common.device});
         render::Renderer renderer(context, prepared);

@@ -617,6 +617,31 @@ TEST(Cli, ShardsMergeBitIdenticalToOneRender) {
     EXPECT_NE(r.out.find("exact accumulation"), std::string::npos) << r.out;
 }
 
+TEST(Cli, CropEqualsTheSamePixelsOfTheWholeRender) {
+    const fs::path dir = scratch();
+    const fs::path scene = writeScene(dir);  // 24 x 16
+    Result r = runSrbf({"render", scene.string(), "--spp", "8", "--out", (dir / "whole.exr").string()}, dir);
+    ASSERT_EQ(r.rc, 0) << r.err;
+    r = runSrbf({"render", scene.string(), "--spp", "8", "--crop", "5", "3", "19", "12", "--out", (dir / "crop.exr").string()}, dir);
+    ASSERT_EQ(r.rc, 0) << r.err;
+    const Image whole = srbf::io::readImage(dir / "whole.exr"), crop = srbf::io::readImage(dir / "crop.exr");
+    ASSERT_EQ(crop.width, 14);
+    ASSERT_EQ(crop.height, 9);
+    // Its place in the whole image, as the EXR's data window in its display window.
+    EXPECT_EQ(crop.originX, 5);
+    EXPECT_EQ(crop.originY, 3);
+    EXPECT_EQ(crop.fullWidth, 24);
+    EXPECT_EQ(crop.fullHeight, 16);
+    for (int y = 0; y < crop.height; ++y)
+        for (int x = 0; x < crop.width; ++x)
+            ASSERT_EQ(std::memcmp(crop.texel(x, y), whole.texel(x + 5, y + 3), 3 * sizeof(float)), 0) << x << ", " << y;
+    // A crop outside the image is refused before anything is rendered.
+    r = runSrbf({"render", scene.string(), "--crop", "0", "0", "25", "16", "--out", (dir / "x.exr").string()}, dir);
+    EXPECT_NE(r.rc, 0);
+    EXPECT_NE(r.err.find("x0 < x1 <= 24"), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(dir / "x.exr"));
+}
+
 TEST(Cli, FifosAreRefusedNotWaitedOn) {
     const fs::path dir = scratch();
     const fs::path fifo = dir / "fifo";

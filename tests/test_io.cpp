@@ -557,6 +557,30 @@ TEST(WriteExr, FloatRoundTripIsExact) {
     EXPECT_EQ(std::distance(fs::directory_iterator(p.parent_path()), fs::directory_iterator()), 1);
 }
 
+TEST(WriteExr, ACropIsItsDataWindowInTheWholeDisplayWindow) {
+    Image img(5, 3);
+    for (std::size_t i = 0; i < img.rgb.size(); ++i) img.rgb[i] = float(i);
+    img.originX = 7;
+    img.originY = 2;
+    img.fullWidth = 20;
+    img.fullHeight = 10;
+    img.sums.assign(std::size_t(5) * 3 * srbf::io::kSumWordsPerPixel, 0u);
+    for (std::size_t i = 0; i < img.sums.size(); ++i) img.sums[i] = std::uint32_t(i * 2654435761u);
+    const fs::path p = scratch() / "crop.exr";
+    srbf::io::writeExr(p, img);
+    Imf::InputFile check(p.c_str());
+    EXPECT_EQ(check.header().dataWindow(), Imath::Box2i(Imath::V2i(7, 2), Imath::V2i(11, 4)));
+    EXPECT_EQ(check.header().displayWindow(), Imath::Box2i(Imath::V2i(0, 0), Imath::V2i(19, 9)));
+    const Image back = readImage(p, TexelPolicy::Raw);
+    EXPECT_EQ(back.width, 5);
+    EXPECT_EQ(back.originX, 7);
+    EXPECT_EQ(back.originY, 2);
+    EXPECT_EQ(back.fullWidth, 20);
+    EXPECT_EQ(back.fullHeight, 10);
+    EXPECT_EQ(back.rgb, img.rgb);
+    EXPECT_EQ(back.sums, img.sums);
+}
+
 TEST(WritePng, PreviewHasRightSizeAndSrgbValues) {
     const int w = 37, h = 23;
     Image img(w, h);

@@ -110,8 +110,8 @@ const uint kRenderGroupSize = 8u;  // workgroups of 8 x 8 pixels
 struct RenderPush {
     vec4 eye;        // xyz, tan(fovY / 2) in w
     vec4 right;      // camera basis; right.w = aspect (width / height)
-    vec4 up;
-    vec4 forward;
+    vec4 up;         // w: the region rendered, its origin x | y << 16 (uint bits)
+    vec4 forward;    // w: the region's width | height << 16 (uint bits)
     uvec4 image;     // width, height, first sample index of this pass, samples in this pass
     uvec4 options;   // method, aov, seed, number of environment maps
     uvec4 options2;  // MIS heuristic, number of env lobes, product lobes kept (n), kFlag* bits

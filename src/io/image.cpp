@@ -100,6 +100,14 @@ Image readExr(const std::filesystem::path& path) {
         }
 
         Image image(static_cast<int>(w), static_cast<int>(h));
+        // A data window other than the display window: a crop of a larger image.
+        const Imath::Box2i display = header.displayWindow();
+        if (dw != display) {
+            image.originX = dw.min.x - display.min.x;
+            image.originY = dw.min.y - display.min.y;
+            image.fullWidth = display.max.x - display.min.x + 1;
+            image.fullHeight = display.max.y - display.min.y + 1;
+        }
         const std::size_t xs = 3 * sizeof(float);
         const std::size_t ys = xs * static_cast<std::size_t>(w);
         Imf::FrameBuffer fb;
@@ -295,7 +303,12 @@ void writeExr(const std::filesystem::path& path, const Image& image) {
         fail(path, "cannot write: the accumulation does not match the image's size");
     try {
         writeFileAtomically(path, [&](const std::filesystem::path& tmp) {
-            Imf::Header header(image.width, image.height);
+            // A crop: its pixels as the data window within the whole image's display window.
+            const bool crop = image.fullWidth > 0 && image.fullHeight > 0;
+            const Imath::Box2i data(Imath::V2i(image.originX, image.originY),
+                                    Imath::V2i(image.originX + image.width - 1, image.originY + image.height - 1));
+            const Imath::Box2i display = crop ? Imath::Box2i(Imath::V2i(0, 0), Imath::V2i(image.fullWidth - 1, image.fullHeight - 1)) : data;
+            Imf::Header header(display, data);
             header.compression() = Imf::ZIP_COMPRESSION;
             const std::vector<std::string> sumNames = sumChannelNames();
             for (const char* c : {"R", "G", "B"}) header.channels().insert(c, Imf::Channel(Imf::FLOAT));
@@ -304,17 +317,15 @@ void writeExr(const std::filesystem::path& path, const Image& image) {
             for (const auto& [name, value] : image.metadata) header.insert(name, Imf::StringAttribute(value));
             Imf::OutputFile file(tmp.c_str(), header);
             Imf::FrameBuffer fb;
+            // Slice::Make places the data window's corner on element 0 (as readImage reads it).
             const std::size_t xs = 3 * sizeof(float), ys = xs * std::size_t(image.width);
-            auto* base = const_cast<char*>(reinterpret_cast<const char*>(image.rgb.data()));
-            fb.insert("R", Imf::Slice(Imf::FLOAT, base, xs, ys));
-            fb.insert("G", Imf::Slice(Imf::FLOAT, base + sizeof(float), xs, ys));
-            fb.insert("B", Imf::Slice(Imf::FLOAT, base + 2 * sizeof(float), xs, ys));
-            auto* sums = const_cast<char*>(reinterpret_cast<const char*>(image.sums.data()));
+            for (int c = 0; c < 3; ++c)
+                fb.insert(c == 0 ? "R" : c == 1 ? "G" : "B", Imf::Slice::Make(Imf::FLOAT, image.rgb.data() + c, data, xs, ys));
             const std::size_t sx = kSumWordsPerPixel * sizeof(std::uint32_t);
             if (!image.sums.empty())
                 for (int c = 0; c < kSumWordsPerPixel; ++c)
-                    fb.insert(sumNames[std::size_t(c)], Imf::Slice(Imf::UINT, sums + c * sizeof(std::uint32_t), sx,
-                                                                   sx * std::size_t(image.width)));
+                    fb.insert(sumNames[std::size_t(c)],
+                              Imf::Slice::Make(Imf::UINT, image.sums.data() + c, data, sx, sx * std::size_t(image.width)));
             file.setFrameBuffer(fb);
             file.writePixels(image.height);
         });

@@ -24,6 +24,9 @@ struct Image {
     int width = 0;
     int height = 0;
     std::vector<float> rgb;
+    // Where these pixels lie in a larger image (a crop): EXR's data window within its display
+    // window. fullWidth/fullHeight 0: the image is the whole.
+    int originX = 0, originY = 0, fullWidth = 0, fullHeight = 0;
     // EXR string attributes named "srbf:..." (what made the image: spp, method, seed, ...),
     // written by writeExr and read back by readImage.
     std::vector<std::pair<std::string, std::string>> metadata;

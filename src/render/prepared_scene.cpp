@@ -135,6 +135,17 @@ PreparedScene prepareScene(const scene::Scene& scene) {
     return p;
 }
 
+glm::uvec4 renderRegion(const scene::Camera& camera, const RenderOptions& options) {
+    const glm::uvec4 c = options.crop;
+    const auto w = std::uint32_t(camera.width), h = std::uint32_t(camera.height);
+    if (c == glm::uvec4(0u)) return glm::uvec4(0u, 0u, w, h);
+    if (!(c.x < c.z && c.y < c.w && c.z <= w && c.w <= h))
+        throw std::invalid_argument("crop " + std::to_string(c.x) + " " + std::to_string(c.y) + " " + std::to_string(c.z) +
+                                    " " + std::to_string(c.w) + ": must satisfy x0 < x1 <= " + std::to_string(w) +
+                                    " and y0 < y1 <= " + std::to_string(h));
+    return glm::uvec4(c.x, c.y, c.z - c.x, c.w - c.y);
+}
+
 RenderPush makeRenderPush(const PreparedScene& scene, const RenderOptions& options, std::uint32_t firstSample,
                           std::uint32_t samples) {
     const scene::Camera& camera = scene.camera;
@@ -145,8 +156,9 @@ RenderPush makeRenderPush(const PreparedScene& scene, const RenderOptions& optio
     const float tanHalf = std::tan(0.5f * camera.fovYDegrees * kPi / 180.0f);
     pc.eye = glm::vec4(camera.eye, tanHalf);
     pc.right = glm::vec4(right, float(camera.width) / float(camera.height));
-    pc.up = glm::vec4(up, 0.0f);
-    pc.forward = glm::vec4(forward, 0.0f);
+    const glm::uvec4 region = renderRegion(camera, options);
+    pc.up = glm::vec4(up, glm::uintBitsToFloat(region.x | region.y << 16));
+    pc.forward = glm::vec4(forward, glm::uintBitsToFloat(region.z | region.w << 16));
     pc.image = glm::uvec4(std::uint32_t(camera.width), std::uint32_t(camera.height), firstSample, samples);
     pc.options = glm::uvec4(options.method, options.aov, options.seed, std::uint32_t(scene.envmaps.size()));
     pc.options2 = glm::uvec4(options.heuristic, scene.envLobeCount, std::min(options.keepProducts, kMaxKeptProducts),

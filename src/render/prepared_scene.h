@@ -60,7 +60,14 @@ struct RenderOptions {
     float srbfCompensation = kSrbfCompensation;              // the compensated distributions
     bool srbfBroadToMis = true;  // kSrbfRis: mis where the bin's lobes are broader than srbfMinBrdfSharpness
     std::uint32_t oracleCandidates = kOracleCandidates;  // K of kMethodOracle
+    // The pixels rendered: x0, y0, x1, y1 (x0 <= x < x1, y0 <= y < y1, row 0 at the top), or all
+    // zero for the whole image. A pixel gets the same samples as in the whole image.
+    glm::uvec4 crop{0u};
 };
+
+// The region options.crop names in this camera's image: x0, y0, width, height (the whole image
+// for a zero crop). Throws std::invalid_argument for an empty region or one outside the image.
+glm::uvec4 renderRegion(const scene::Camera& camera, const RenderOptions& options);
 
 // An SRBF lobe as the fitter makes it: rgb * exp(sharpness (dot(w, axis) - 1)).
 struct SrbfLobe {

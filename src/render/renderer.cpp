@@ -197,9 +197,10 @@ double Renderer::renderPass(gpu::Buffer& accum, const RenderOptions& options, st
                                         std::to_string(k) + ")");
     for (std::uint32_t picks : {options.risPicks, options.srbfPicks})
         if (picks < 1 || picks > 2) throw std::invalid_argument("RIS picks must be 1 or 2 (got " + std::to_string(picks) + ")");
-    if (accum.size() != std::size_t(cam.width) * std::size_t(cam.height) * sizeof(glm::vec4))
-        throw std::invalid_argument("renderPass: the accumulation buffer does not match the camera's size");
-    const std::size_t pixels = std::size_t(cam.width) * std::size_t(cam.height);
+    const glm::uvec4 region = renderRegion(cam, options);
+    const std::size_t pixels = std::size_t(region.z) * std::size_t(region.w);
+    if (accum.size() != pixels * sizeof(glm::vec4))
+        throw std::invalid_argument("renderPass: the accumulation buffer does not match the region rendered");
     const VkDeviceSize progressBytes = sizeof(ProgressHead) + pixels * sizeof(std::uint32_t);
     if (progress_.size() != progressBytes) progress_ = gpu::Buffer(context_, progressBytes, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
     RenderPush pc = makeRenderPush(scene_, options, firstSample, samples);
@@ -212,8 +213,8 @@ double Renderer::renderPass(gpu::Buffer& accum, const RenderOptions& options, st
     for (;;) {
         const ProgressHead zero{};
         progress_.upload(&zero, sizeof(zero));
-        ms += passKernel.run(buffers, gpu::groupsFor(std::uint64_t(cam.width), kRenderGroupSize),
-                             gpu::groupsFor(std::uint64_t(cam.height), kRenderGroupSize), 1, &pc, sizeof(pc));
+        ms += passKernel.run(buffers, gpu::groupsFor(std::uint64_t(region.z), kRenderGroupSize),
+                             gpu::groupsFor(std::uint64_t(region.w), kRenderGroupSize), 1, &pc, sizeof(pc));
         ProgressHead head;
         progress_.download(&head, sizeof(head));
         if (head.incomplete == 0) return ms;
@@ -231,8 +232,9 @@ io::Image Renderer::render(const RenderOptions& options, RenderStats* stats, con
     const scene::Camera& cam = scene_.camera;
     if (options.spp == 0) throw std::invalid_argument("--spp must be at least 1");
 
-    const std::size_t pixels = std::size_t(cam.width) * std::size_t(cam.height);
-    gpu::Buffer accum = createAccumulation();
+    const glm::uvec4 region = renderRegion(cam, options);
+    const std::size_t pixels = std::size_t(region.z) * std::size_t(region.w);
+    gpu::Buffer accum(context_, pixels * sizeof(glm::vec4), VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
     const std::vector<glm::vec4> zeros(pixels, glm::vec4(0.0f));
 
     const auto start = std::chrono::steady_clock::now();
@@ -272,7 +274,11 @@ io::Image Renderer::render(const RenderOptions& options, RenderStats* stats, con
     s.resumedDispatches = resumedDispatches_ - resumedBefore;
     s.wallMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
 
-    io::Image image(cam.width, cam.height);
+    io::Image image(int(region.z), int(region.w));
+    image.originX = int(region.x);
+    image.originY = int(region.y);
+    image.fullWidth = cam.width;
+    image.fullHeight = cam.height;
     for (std::size_t i = 0; i < pixels; ++i) {
         const glm::vec3 v = aov ? glm::vec3(pass[i]) : sum.mean(i, s.spp);
         for (int c = 0; c < 3; ++c) image.rgb[3 * i + c] = v[c];

@@ -41,7 +41,8 @@ class Renderer {
 public:
     Renderer(gpu::Context& context, const PreparedScene& scene);
 
-    // Renders the sample indices firstSample .. options.spp - 1 of every pixel in passes on the
+    // Renders the sample indices firstSample .. options.spp - 1 of every pixel of the region
+    // (options.crop; the image returned is the region, with its place in the whole) in passes on the
     // grid of multiples of options.sppPerPass (or passes until options.gpuBudgetMs): where
     // firstSample is on that grid, the passes are those of a render from 0, and the exact
     // accumulation (render/accumulation.h) of the ranges adds up to the bits of one render.
@@ -57,7 +58,7 @@ public:
 
     // Progressive rendering for callers that show the passes as they come (the preview);
     // render() is these two and a readback. createAccumulation: a zeroed buffer of one vec4 per
-    // pixel of the camera (rgb sum, w: dropped non-finite samples). renderPass: adds samples
+    // pixel of the camera (rgb sum, w: dropped non-finite samples), for options with no crop. renderPass: adds samples
     // firstSample .. firstSample + samples - 1 into it (an AOV pass overwrites it with the AOV),
     // in one dispatch (more where the driver's loop limit cuts it short), and waits; returns
     // its GPU time in ms. The scene's camera is read at every pass, so a caller that owns the
