@@ -101,6 +101,7 @@ void addRender(CLI::App& app) {
         std::string out, png, resume, samples;
         std::uint32_t spp = 64, sppPerPass = 4;
         std::vector<std::uint32_t> crop;
+        std::vector<std::string> aovs;
         double timeSeconds = 0.0;
         float exposure = 0.0f;
         bool noPng = false, quiet = false;
@@ -123,6 +124,10 @@ void addRender(CLI::App& app) {
                     "reached is printed and stored in the EXR")
         ->check(CLI::Range(1e-3, 1e7));
     cmd->add_flag("--quiet,-q", args->quiet, "No progress on stderr");
+    cmd->add_option("--aovs", args->aovs,
+                    "normal,depth,primitive (any of them): AOVs beside the radiance, as channels normal.X/Y/Z, depth.Z "
+                    "and primitive.id of the same EXR (each from one pixel-centre ray, as --aov)")
+        ->delimiter(',');
     cmd->add_option("--crop", args->crop,
                     "X0 Y0 X1 Y1: render only pixels X0 <= x < X1, Y0 <= y < Y1 (row 0 at the top), each with the "
                     "samples it gets in the whole image; the EXR holds them as its data window within the whole "
@@ -140,6 +145,16 @@ void addRender(CLI::App& app) {
         render::RenderOptions options = renderOptions(common);
         options.spp = args->spp;
         options.sppPerPass = args->sppPerPass;
+        std::vector<std::uint32_t> aovKinds;  // checked before any fit
+        for (const std::string& name : args->aovs) {
+            if (options.aov != kAovNone) throw std::runtime_error("--aovs go beside the radiance: not with --aov");
+            try {
+                if (name == "none") throw std::invalid_argument("none is not an AOV");
+                aovKinds.push_back(render::aovFromName(name));
+            } catch (const std::exception& e) {
+                throw std::runtime_error("--aovs " + name + ": unknown AOV (known: normal, depth, primitive)");
+            }
+        }
         if (!args->crop.empty()) options.crop = glm::uvec4(args->crop[0], args->crop[1], args->crop[2], args->crop[3]);
         std::uint32_t first = 0;  // the sample range [first, options.spp)
         if (!args->samples.empty()) {
@@ -207,6 +222,19 @@ void addRender(CLI::App& app) {
         }, args->resume.empty() ? nullptr : &resumeFrom, start, resumeSpp);
         std::signal(SIGINT, oldInt);
         std::signal(SIGTERM, oldTerm);
+        for (std::size_t k = 0; k < aovKinds.size(); ++k) {
+            render::RenderOptions o = options;
+            o.aov = aovKinds[k];
+            const io::Image aov = renderer.render(o);
+            static const char* const kNormal[] = {"normal.X", "normal.Y", "normal.Z"};
+            const int channels = o.aov == kAovNormal ? 3 : 1;
+            for (int c = 0; c < channels; ++c) {
+                std::vector<float> values(aov.rgb.size() / 3);
+                for (std::size_t i = 0; i < values.size(); ++i) values[i] = aov.rgb[3 * i + std::size_t(c)];
+                image.layers.emplace_back(o.aov == kAovNormal ? kNormal[c] : o.aov == kAovDepth ? "depth.Z" : "primitive.id",
+                                          std::move(values));
+            }
+        }
         const std::uint32_t requested = options.aov ? 1u : options.spp - first;
         const bool partial = stats.spp < requested;
         const std::string what = common.aov == "none" ? common.method : "aov " + common.aov;

@@ -642,6 +642,41 @@ TEST(Cli, CropEqualsTheSamePixelsOfTheWholeRender) {
     EXPECT_FALSE(fs::exists(dir / "x.exr"));
 }
 
+TEST(Cli, AovChannelsBesideTheRadianceEqualSingleAovRenders) {
+    const fs::path dir = scratch();
+    const fs::path scene = writeScene(dir);
+    Result r = runSrbf({"render", scene.string(), "--spp", "4", "--aovs", "normal,depth,primitive", "--crop", "2", "1", "20", "15",
+                        "--out", (dir / "all.exr").string()},
+                       dir);
+    ASSERT_EQ(r.rc, 0) << r.err;
+    const Image all = srbf::io::readImage(dir / "all.exr");
+    r = runSrbf({"render", scene.string(), "--spp", "4", "--crop", "2", "1", "20", "15", "--out", (dir / "beauty.exr").string()}, dir);
+    ASSERT_EQ(r.rc, 0) << r.err;
+    EXPECT_EQ(all.rgb, srbf::io::readImage(dir / "beauty.exr").rgb);  // the radiance is unchanged beside them
+    auto layer = [&](const std::string& name) -> const std::vector<float>& {
+        for (const auto& [n, v] : all.layers)
+            if (n == name) return v;
+        static const std::vector<float> none;
+        ADD_FAILURE() << "no channel " << name;
+        return none;
+    };
+    const std::vector<std::pair<std::string, std::vector<std::string>>> aovs = {
+        {"normal", {"normal.X", "normal.Y", "normal.Z"}}, {"depth", {"depth.Z"}}, {"primitive", {"primitive.id"}}};
+    for (const auto& [aov, channels] : aovs) {
+        const fs::path one = dir / (aov + ".exr");
+        r = runSrbf({"render", scene.string(), "--aov", aov, "--crop", "2", "1", "20", "15", "--out", one.string()}, dir);
+        ASSERT_EQ(r.rc, 0) << r.err;
+        const Image single = srbf::io::readImage(one, srbf::io::TexelPolicy::Raw);  // normals are negative too
+        for (std::size_t c = 0; c < channels.size(); ++c) {
+            const std::vector<float>& v = layer(channels[c]);
+            ASSERT_EQ(v.size(), single.rgb.size() / 3) << channels[c];
+            for (std::size_t i = 0; i < v.size(); ++i) ASSERT_EQ(v[i], single.rgb[3 * i + c]) << channels[c] << " pixel " << i;
+        }
+    }
+    r = runSrbf({"render", scene.string(), "--aovs", "normal,albedo", "--out", (dir / "x.exr").string()}, dir);
+    EXPECT_NE(r.err.find("--aovs albedo: unknown AOV"), std::string::npos) << r.err;
+}
+
 TEST(Cli, FifosAreRefusedNotWaitedOn) {
     const fs::path dir = scratch();
     const fs::path fifo = dir / "fifo";

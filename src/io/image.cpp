@@ -133,6 +133,15 @@ Image readExr(const std::filesystem::path& path) {
                           Imf::Slice::Make(Imf::UINT, image.sums.data() + c, dw, kSumWordsPerPixel * sizeof(std::uint32_t),
                                            kSumWordsPerPixel * sizeof(std::uint32_t) * std::size_t(w)));
         }
+        for (auto it = channels.begin(); it != channels.end(); ++it) {
+            const std::string name = it.name();
+            if (name.find('.') == std::string::npos || name.rfind("srbf.sum.", 0) == 0 || it.channel().type == Imf::UINT ||
+                it.channel().xSampling != 1 || it.channel().ySampling != 1)
+                continue;
+            image.layers.emplace_back(name, std::vector<float>(std::size_t(w) * std::size_t(h), 0.0f));
+        }
+        for (auto& [name, values] : image.layers)
+            fb.insert(name, Imf::Slice::Make(Imf::FLOAT, values.data(), dw, sizeof(float), sizeof(float) * std::size_t(w)));
         file.setFrameBuffer(fb);
         file.readPixels(dw.min.y, dw.max.y);
         if (grey) {
@@ -301,6 +310,10 @@ void writeExr(const std::filesystem::path& path, const Image& image) {
     checkImage(path, image);
     if (!image.sums.empty() && image.sums.size() != std::size_t(image.width) * std::size_t(image.height) * kSumWordsPerPixel)
         fail(path, "cannot write: the accumulation does not match the image's size");
+    for (const auto& [name, values] : image.layers)
+        if (values.size() != std::size_t(image.width) * std::size_t(image.height) || name.find('.') == std::string::npos ||
+            name == "R" || name == "G" || name == "B" || name.rfind("srbf.sum.", 0) == 0)
+            fail(path, "cannot write: channel " + name + " is not a layer.channel of the image's size");
     try {
         writeFileAtomically(path, [&](const std::filesystem::path& tmp) {
             // A crop: its pixels as the data window within the whole image's display window.
@@ -314,6 +327,7 @@ void writeExr(const std::filesystem::path& path, const Image& image) {
             for (const char* c : {"R", "G", "B"}) header.channels().insert(c, Imf::Channel(Imf::FLOAT));
             if (!image.sums.empty())
                 for (const std::string& c : sumNames) header.channels().insert(c, Imf::Channel(Imf::UINT));
+            for (const auto& [name, values] : image.layers) header.channels().insert(name, Imf::Channel(Imf::FLOAT));
             for (const auto& [name, value] : image.metadata) header.insert(name, Imf::StringAttribute(value));
             Imf::OutputFile file(tmp.c_str(), header);
             Imf::FrameBuffer fb;
@@ -326,6 +340,8 @@ void writeExr(const std::filesystem::path& path, const Image& image) {
                 for (int c = 0; c < kSumWordsPerPixel; ++c)
                     fb.insert(sumNames[std::size_t(c)],
                               Imf::Slice::Make(Imf::UINT, image.sums.data() + c, data, sx, sx * std::size_t(image.width)));
+            for (const auto& [name, values] : image.layers)
+                fb.insert(name, Imf::Slice::Make(Imf::FLOAT, values.data(), data, sizeof(float), sizeof(float) * std::size_t(image.width)));
             file.setFrameBuffer(fb);
             file.writePixels(image.height);
         });

@@ -34,6 +34,10 @@ struct Image {
     // pixel), kept so that a partial render can be resumed and shards merged exactly; written
     // as UINT channels srbf.sum.{R0..R3, G0..G3, B0..B3, dropped}.
     std::vector<std::uint32_t> sums;
+    // Further FLOAT channels, one value per pixel, named layer.channel (e.g. normal.X, depth.Z:
+    // a render's AOVs beside its radiance); readImage reads every such channel of a file
+    // except srbf.sum.*.
+    std::vector<std::pair<std::string, std::vector<float>>> layers;
 
     // The value of metadata `key`, "" if absent.
     std::string metadataValue(const std::string& key) const {
