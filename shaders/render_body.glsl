@@ -10,7 +10,9 @@ layout(std430, binding = 3) readonly buffer Materials { MaterialGpu materials[];
 layout(std430, binding = 5) readonly buffer EnvMaps { EnvMapGpu envmaps[]; };
 layout(std430, binding = 7) readonly buffer Dist { float dist[]; };
 #define DIST_FETCH(i) dist[i]
-layout(std430, binding = 8) readonly buffer BrdfTexels { float brdfTexels[]; };
+// The measured BRDF tables, one RGBA32F texel per cell (texel buffers reach further than storage
+// buffers and read faster on lavapipe).
+layout(binding = 8) uniform samplerBuffer uBrdfTexels;
 // The SRBF lobes, two texels each: a uniform texel buffer, as the BVH, because lavapipe reads
 // those much faster than a storage buffer (buildProducts reads ~300 lobes per pixel).
 layout(binding = 9) uniform samplerBuffer uLobes;
@@ -20,7 +22,7 @@ SgLobeGpu lobeFetch(uint i) {
     l.rgbLogLum = texelFetch(uLobes, int(2u * i + 1u));
     return l;
 }
-vec3 brdfTableFetch(uint i) { return vec3(brdfTexels[3u * i], brdfTexels[3u * i + 1u], brdfTexels[3u * i + 2u]); }
+vec3 brdfTableFetch(uint i) { return texelFetch(uBrdfTexels, int(i)).rgb; }
 layout(std430, binding = 6) buffer Accum { vec4 accum[]; };  // rgb sum, number of dropped non-finite samples
 // How far each pixel got in this pass (renderPixelPass) and how many pixels did not finish, or
 // made no progress at all in this dispatch; the host dispatches the pass again (kFlagResumePass)

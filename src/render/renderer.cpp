@@ -27,6 +27,15 @@ gpu::Buffer texels(gpu::Context& ctx, const std::vector<T>& items, VkFormat form
     return b;
 }
 
+// The measured BRDF tables as RGBA32F texels, one per cell (the prepared scene keeps them RGB):
+// a texel buffer's reach is counted in elements (lavapipe: 2^27, so 2 GiB of RGBA32F, against a
+// storage buffer's 128 MiB), and lavapipe reads texel buffers faster.
+std::vector<glm::vec4> rgbaTexels(const std::vector<float>& rgb) {
+    std::vector<glm::vec4> out(rgb.size() / 3);
+    for (std::size_t i = 0; i < out.size(); ++i) out[i] = glm::vec4(rgb[3 * i], rgb[3 * i + 1], rgb[3 * i + 2], 0.0f);
+    return out;
+}
+
 template <class T>
 gpu::Buffer storage(gpu::Context& ctx, const std::vector<T>& items) {
     return gpu::Buffer::storage(ctx, std::span<const T>(items));
@@ -35,7 +44,7 @@ gpu::Buffer storage(gpu::Context& ctx, const std::vector<T>& items) {
 // Bindings 0..10 of the render kernels (render_body.glsl), in order.
 std::vector<VkDescriptorType> renderBindings() {
     const VkDescriptorType texel = VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER, storage = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
-    return {texel, texel, storage, storage, texel, storage, storage, storage, storage, texel, storage};
+    return {texel, texel, storage, storage, texel, storage, storage, storage, texel, texel, storage};
 }
 
 // The render kernels (Renderer::kernel): the one for any method and the AOVs, one per method
@@ -145,7 +154,7 @@ Renderer::Renderer(gpu::Context& context, const PreparedScene& scene)
       envTexels_(texels(context, scene.envTexels, VK_FORMAT_R32G32B32A32_SFLOAT)),
       envmaps_(storage(context, scene.envmaps)),
       dist_(storage(context, scene.dist)),
-      brdfTexels_(storage(context, scene.brdfTexels)),
+      brdfTexels_(texels(context, rgbaTexels(scene.brdfTexels), VK_FORMAT_R32G32B32A32_SFLOAT)),
       lobes_(texels(context, scene.lobes, VK_FORMAT_R32G32B32A32_SFLOAT)),  // 2 texels per lobe
       kernels_(kKernelCount) {
     const std::uint64_t storageLimit = context.info().maxStorageBufferRange;
@@ -160,10 +169,14 @@ Renderer::Renderer(gpu::Context& context, const PreparedScene& scene)
                                  std::to_string(storageLimit / sizeof(glm::vec4)) + " pixels, e.g. " +
                                  std::to_string(side) + "x" + std::to_string(side));
     }
-    if (scene.brdfTexels.size() * sizeof(float) > storageLimit || scene.dist.size() * sizeof(float) > storageLimit)
-        throw std::runtime_error("the scene's measured BRDF tables or sampling distributions exceed this device's "
-                                 "storage buffer range (" + std::to_string(storageLimit) + " bytes)");
+    if (scene.dist.size() * sizeof(float) > storageLimit)
+        throw std::runtime_error("the scene's sampling distributions (" + std::to_string(scene.dist.size() * sizeof(float) >> 20) +
+                                 " MiB) exceed this device's storage buffer range (" + std::to_string(storageLimit >> 20) + " MiB)");
     const std::uint64_t limit = context.info().maxTexelBufferElements;
+    if (scene.brdfTexels.size() / 3 > limit)
+        throw std::runtime_error("the scene's measured BRDF tables (" + std::to_string(scene.brdfTexels.size() / 3) +
+                                 " cells, 1,458,000 per measured file) exceed this device's texel buffers (" +
+                                 std::to_string(limit) + " elements)");
     if (scene.bvh.tris.size() > limit || scene.bvh.nodes.size() > limit || scene.envTexels.size() > limit ||
         2 * scene.lobes.size() > limit)
         throw std::runtime_error("scene too large for this device's texel buffers (" + std::to_string(limit) +
