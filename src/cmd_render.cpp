@@ -76,11 +76,16 @@ std::uint64_t hashFiles(const std::vector<std::filesystem::path>& files) {
 
 // Everything a render's samples depend on, as recorded in its EXR (srbf:settings): a resumed
 // render must match it exactly to continue the same sample sequence.
-std::string settingsKey(const RenderArgs& a, const render::RenderOptions& o, const scene::Camera& cam,
+std::string settingsKey(const RenderArgs& a, const render::RenderOptions& o, const render::PreparedScene& scene,
                         std::uint64_t inputsHash) {
+    // The fitted lobes as sampled (srbf, brdf-srbf): fits are deterministic, but a shard that
+    // fitted with other code or settings samples other directions.
+    fit::Fnv1a lobes;
+    lobes.bytes(scene.lobes.data(), scene.lobes.size() * sizeof(scene.lobes[0]));
+    const scene::Camera& cam = scene.camera;
     std::ostringstream s;
     s.precision(9);
-    s << "scene=" << a.scene << " inputs=" << std::hex << inputsHash << std::dec << " size=" << cam.width << "x" << cam.height << " method=" << a.method
+    s << "scene=" << a.scene << " inputs=" << std::hex << inputsHash << " lobes=" << lobes.value << std::dec << " size=" << cam.width << "x" << cam.height << " method=" << a.method
       << " sampler=" << a.sampler << " seed=" << o.seed << " spp_per_pass=" << o.sppPerPass << " heuristic=" << a.heuristic
       << " mis_compensation=" << o.misCompensation << " keep=" << o.keepProducts << " srbf_technique=" << a.srbfTechnique
       << " srbf_env_share=" << o.srbfEnvShare << " srbf_min_sharpness=" << o.srbfMinBrdfSharpness
@@ -187,7 +192,7 @@ void addRender(CLI::App& app) {
         });
         gpu::Context context(gpu::ContextOptions{.validation = common.validate, .device = common.device});
         render::Renderer renderer(context, prepared);
-        const std::string settings = settingsKey(common, options, prepared.camera, inputsHash);
+        const std::string settings = settingsKey(common, options, prepared, inputsHash);
         io::Image resumeFrom;
         std::uint32_t resumeSpp = 0;
         if (!args->resume.empty()) {
