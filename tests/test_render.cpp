@@ -235,6 +235,30 @@ TEST_F(RenderTest, ImageDoesNotDependOnThePassSize) {
     }
 }
 
+TEST_F(RenderTest, ImagesLargerThanOneDispatchRenderInBandsWithTheSamePixels) {
+    // An image whose pass buffer exceeds a storage buffer (maxStorageBufferRange: 2896 x 2896 on
+    // lavapipe) renders in bands of rows; here bands of 3 rows (and one of 1) stand in for it.
+    const auto env = writeEnv("bands.exr", 32, 16, [](vec3 d, int, int) { return vec3(0.2f) + 0.5f * max(d, vec3(0.0f)); });
+    const render::PreparedScene prepared = render::prepareScene(sphereScene(env, vec3(0.6f), 13));  // 13 x 13
+    render::Renderer renderer(test::gpuContext(), prepared);
+    render::RenderOptions options{.method = kMethodMis, .spp = 8};
+    const io::Image whole = renderer.render(options);
+    options.maxBandPixels = 3 * 13 + 5;
+    const io::Image banded = renderer.render(options);
+    EXPECT_EQ(banded.rgb, whole.rgb);
+    EXPECT_EQ(banded.sums, whole.sums);
+    options.crop = glm::uvec4(2, 3, 11, 12);  // and a crop in bands
+    options.maxBandPixels = 20;
+    const io::Image crop = renderer.render(options);
+    for (int y = 0; y < crop.height; ++y)
+        for (int x = 0; x < crop.width; ++x)
+            for (int c = 0; c < 3; ++c) ASSERT_EQ(crop.texel(x, y)[c], whole.texel(x + 2, y + 3)[c]) << x << ", " << y;
+    options = {.aov = kAovNormal, .maxBandPixels = 30};
+    const io::Image aovBanded = renderer.render(options);
+    options.maxBandPixels = 0;
+    EXPECT_EQ(aovBanded.rgb, renderer.render(options).rgb);
+}
+
 TEST_F(RenderTest, SrbfWhereEveryPointIsBroadIsCompensatedMis) {
     // srbf's ris technique uses compensated mis at broad points (Lambert, or lobes all broader
     // than --srbf-min-sharpness); where every point of the scene is broad the host runs it as

@@ -42,11 +42,12 @@ Accumulation::Accumulation(std::span<const std::uint32_t> words, std::size_t pix
     }
 }
 
-void Accumulation::addPass(std::span<const glm::vec4> pass) {
-    if (pass.size() != pixels()) throw std::invalid_argument("a pass of another size than the accumulation");
-    for (std::size_t i = 0; i < pass.size(); ++i) {
-        for (int c = 0; c < 3; ++c) sum_[3 * i + std::size_t(c)] += toFixed(pass[i][c]);
-        dropped_[i] += static_cast<std::uint64_t>(pass[i].w);
+void Accumulation::addPass(std::span<const glm::vec4> pass, std::size_t at) {
+    if (at > pixels() || pass.size() > pixels() - at) throw std::invalid_argument("a pass beyond the accumulation's pixels");
+    for (std::size_t k = 0; k < pass.size(); ++k) {
+        const std::size_t i = at + k;
+        for (int c = 0; c < 3; ++c) sum_[3 * i + std::size_t(c)] += toFixed(pass[k][c]);
+        dropped_[i] += static_cast<std::uint64_t>(pass[k].w);
     }
 }
 

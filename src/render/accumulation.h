@@ -28,9 +28,9 @@ public:
     Accumulation(std::span<const std::uint32_t> words, std::size_t pixels);
 
     std::size_t pixels() const { return dropped_.size(); }
-    // Adds one pass: per pixel rgb sums and the dropped count in w (renderPass's buffer).
-    // Throws std::range_error on a non-finite sum or one beyond the range.
-    void addPass(std::span<const glm::vec4> pass);
+    // Adds one pass of the pixels from `at` on: per pixel rgb sums and the dropped count in w
+    // (renderPass's buffer). Throws std::range_error on a non-finite sum or one beyond the range.
+    void addPass(std::span<const glm::vec4> pass, std::size_t at = 0);
     void add(const Accumulation& other);  // same size
     std::vector<std::uint32_t> words() const;
 

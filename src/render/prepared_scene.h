@@ -63,6 +63,9 @@ struct RenderOptions {
     // The pixels rendered: x0, y0, x1, y1 (x0 <= x < x1, y0 <= y < y1, row 0 at the top), or all
     // zero for the whole image. A pixel gets the same samples as in the whole image.
     glm::uvec4 crop{0u};
+    // The most pixels one dispatch renders (0: as many as one storage buffer holds, the
+    // device's limit); larger regions render in bands of rows. Tests set it small.
+    std::uint64_t maxBandPixels = 0;
 };
 
 // The region options.crop names in this camera's image: x0, y0, width, height (the whole image

@@ -158,17 +158,6 @@ Renderer::Renderer(gpu::Context& context, const PreparedScene& scene)
       lobes_(texels(context, scene.lobes, VK_FORMAT_R32G32B32A32_SFLOAT)),  // 2 texels per lobe
       kernels_(kKernelCount) {
     const std::uint64_t storageLimit = context.info().maxStorageBufferRange;
-    const std::uint64_t pixels = std::uint64_t(scene.camera.width) * std::uint64_t(scene.camera.height);
-    if (pixels * sizeof(glm::vec4) > storageLimit) {
-        const auto side = std::uint64_t(std::sqrt(double(storageLimit / sizeof(glm::vec4))));
-        throw std::runtime_error("the image " + std::to_string(scene.camera.width) + "x" +
-                                 std::to_string(scene.camera.height) + " needs " +
-                                 std::to_string(pixels * sizeof(glm::vec4) >> 20) +
-                                 " MiB of accumulation (16 bytes per pixel), beyond this device's storage buffer range (" +
-                                 std::to_string(storageLimit >> 20) + " MiB): at most " +
-                                 std::to_string(storageLimit / sizeof(glm::vec4)) + " pixels, e.g. " +
-                                 std::to_string(side) + "x" + std::to_string(side));
-    }
     if (scene.dist.size() * sizeof(float) > storageLimit)
         throw std::runtime_error("the scene's sampling distributions (" + std::to_string(scene.dist.size() * sizeof(float) >> 20) +
                                  " MiB) exceed this device's storage buffer range (" + std::to_string(storageLimit >> 20) + " MiB)");
@@ -184,7 +173,18 @@ Renderer::Renderer(gpu::Context& context, const PreparedScene& scene)
 }
 
 gpu::Buffer Renderer::createAccumulation() const {
-    const std::size_t pixels = std::size_t(scene_.camera.width) * std::size_t(scene_.camera.height);
+    const std::uint64_t storageLimit = context_.info().maxStorageBufferRange;
+    const std::uint64_t pixels = std::uint64_t(scene_.camera.width) * std::uint64_t(scene_.camera.height);
+    if (pixels * sizeof(glm::vec4) > storageLimit) {
+        const auto side = std::uint64_t(std::sqrt(double(storageLimit / sizeof(glm::vec4))));
+        throw std::runtime_error("the preview of image " + std::to_string(scene_.camera.width) + "x" +
+                                 std::to_string(scene_.camera.height) + " needs " +
+                                 std::to_string(pixels * sizeof(glm::vec4) >> 20) +
+                                 " MiB of accumulation (16 bytes per pixel), beyond this device's storage buffer range (" +
+                                 std::to_string(storageLimit >> 20) + " MiB): at most " +
+                                 std::to_string(storageLimit / sizeof(glm::vec4)) + " pixels, e.g. " +
+                                 std::to_string(side) + "x" + std::to_string(side));
+    }
     gpu::Buffer accum(context_, pixels * sizeof(glm::vec4), VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
     std::vector<glm::vec4> zeros(pixels, glm::vec4(0.0f));
     accum.upload(std::span<const glm::vec4>(zeros));
@@ -212,8 +212,8 @@ double Renderer::renderPass(gpu::Buffer& accum, const RenderOptions& options, st
         if (picks < 1 || picks > 2) throw std::invalid_argument("RIS picks must be 1 or 2 (got " + std::to_string(picks) + ")");
     const glm::uvec4 region = renderRegion(cam, options);
     const std::size_t pixels = std::size_t(region.z) * std::size_t(region.w);
-    if (accum.size() != pixels * sizeof(glm::vec4))
-        throw std::invalid_argument("renderPass: the accumulation buffer does not match the region rendered");
+    if (accum.size() < pixels * sizeof(glm::vec4))
+        throw std::invalid_argument("renderPass: the accumulation buffer is smaller than the region rendered");
     const VkDeviceSize progressBytes = sizeof(ProgressHead) + pixels * sizeof(std::uint32_t);
     if (progress_.size() != progressBytes) progress_ = gpu::Buffer(context_, progressBytes, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
     RenderPush pc = makeRenderPush(scene_, options, firstSample, samples);
@@ -247,8 +247,16 @@ io::Image Renderer::render(const RenderOptions& options, RenderStats* stats, con
 
     const glm::uvec4 region = renderRegion(cam, options);
     const std::size_t pixels = std::size_t(region.z) * std::size_t(region.w);
-    gpu::Buffer accum(context_, pixels * sizeof(glm::vec4), VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
-    const std::vector<glm::vec4> zeros(pixels, glm::vec4(0.0f));
+    // Bands of whole rows whose pass buffer fits one storage buffer (maxStorageBufferRange):
+    // any image size renders, each pixel with its own samples whatever the banding.
+    const std::uint64_t bandPixels = std::min<std::uint64_t>(context_.info().maxStorageBufferRange / sizeof(glm::vec4),
+                                                             options.maxBandPixels ? options.maxBandPixels : UINT64_MAX);
+    const std::uint32_t bandRows = std::uint32_t(std::clamp<std::uint64_t>(bandPixels / region.z, 1, region.w));
+    if (std::uint64_t(bandRows) * region.z * sizeof(glm::vec4) > context_.info().maxStorageBufferRange)
+        throw std::runtime_error("one row of " + std::to_string(region.z) + " pixels exceeds this device's storage buffer range");
+    const std::size_t bandSize = std::size_t(bandRows) * region.z;
+    gpu::Buffer accum(context_, bandSize * sizeof(glm::vec4), VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+    const std::vector<glm::vec4> zeros(bandSize, glm::vec4(0.0f));
 
     const auto start = std::chrono::steady_clock::now();
     RenderStats s;
@@ -267,17 +275,25 @@ io::Image Renderer::render(const RenderOptions& options, RenderStats* stats, con
     }
     std::uint32_t next = aov ? 0u : firstSample;
     // Passes on the grid of multiples of the pass size (a start off it gets a short first pass),
-    // each into a zeroed buffer, then added exactly (render/accumulation.h); an AOV pass writes
-    // its values, which are kept as they are.
-    std::vector<glm::vec4> pass;
+    // each band into a zeroed buffer, then added exactly (render/accumulation.h); an AOV pass
+    // writes its values, which are kept as they are.
+    std::vector<glm::vec4> aovValues(aov ? pixels : 0);
     while (budget ? s.gpuMs < options.gpuBudgetMs : next < target) {
         const std::uint32_t toGrid = perPass - next % perPass;
         const std::uint32_t n = budget ? toGrid : std::min(toGrid, target - next);
-        accum.upload(std::span<const glm::vec4>(zeros));
-        s.gpuMs += renderPass(accum, options, next, n);
+        for (std::uint32_t y = 0; y < region.w; y += bandRows) {
+            const std::uint32_t rows = std::min(bandRows, region.w - y);
+            RenderOptions band = options;
+            band.crop = glm::uvec4(region.x, region.y + y, region.x + region.z, region.y + y + rows);
+            const std::size_t count = std::size_t(rows) * region.z;
+            accum.upload(zeros.data(), count * sizeof(glm::vec4));
+            s.gpuMs += renderPass(accum, band, next, n);
+            const std::vector<glm::vec4> pass = accum.download<glm::vec4>(count);
+            const std::size_t at = std::size_t(y) * region.z;
+            if (aov) std::copy(pass.begin(), pass.end(), aovValues.begin() + std::ptrdiff_t(at));
+            else sum.addPass(pass, at);
+        }
         next += n;
-        pass = accum.download<glm::vec4>(pixels);
-        if (!aov) sum.addPass(pass);
         if (afterPass &&
             !afterPass(next, std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count()))
             break;
@@ -293,7 +309,7 @@ io::Image Renderer::render(const RenderOptions& options, RenderStats* stats, con
     image.fullWidth = cam.width;
     image.fullHeight = cam.height;
     for (std::size_t i = 0; i < pixels; ++i) {
-        const glm::vec3 v = aov ? glm::vec3(pass[i]) : sum.mean(i, s.spp);
+        const glm::vec3 v = aov ? glm::vec3(aovValues[i]) : sum.mean(i, s.spp);
         for (int c = 0; c < 3; ++c) image.rgb[3 * i + c] = v[c];
         if (!aov) s.droppedSamples += sum.dropped(i);
     }
