@@ -301,11 +301,11 @@ void addBenchMethods(CLI::App& app) {
         for (const std::string& s : splitList(args->spp)) levels.push_back(std::uint32_t(std::stoul(s)));
         if (variants.empty() || levels.empty()) throw std::invalid_argument("--methods and --spp must not be empty");
 
+        gpu::Context context(gpu::ContextOptions{.validation = false, .device = common.device});  // before the fits
         render::PreparedScene prepared = loadPreparedScene(common, lobes);
         scene::Camera& cam = prepared.camera;
         cam.width = std::max(8, int(std::lround(cam.width * args->scale)));
         cam.height = std::max(8, int(std::lround(cam.height * args->scale)));
-        gpu::Context context(gpu::ContextOptions{.validation = false, .device = common.device});
         render::Renderer renderer(context, prepared);
         auto kernelMethod = [&](const render::RenderOptions& o) { return render::makeRenderPush(prepared, o, 0, 1).options.x; };
         std::printf("machine: %s, %u hardware threads, load average %s; Vulkan device %s (%s)\n",

@@ -177,6 +177,8 @@ void addRender(CLI::App& app) {
                                                       : std::filesystem::path(args->png);
         if (out.extension() != ".exr") throw std::runtime_error("--out " + out.string() + ": the output must be an .exr");
 
+        // The device first, so that a bad --device fails at once, not after the fits.
+        gpu::Context context(gpu::ContextOptions{.validation = common.validate, .device = common.device});
         // No output may overwrite an input or the other output (checked before any fit).
         std::uint64_t inputsHash = 0;
         const render::PreparedScene prepared = loadPreparedScene(common, options, [&](const scene::Scene& scene) {
@@ -190,7 +192,6 @@ void addRender(CLI::App& app) {
                 throw std::runtime_error(std::string("--") + e.what());
             }
         });
-        gpu::Context context(gpu::ContextOptions{.validation = common.validate, .device = common.device});
         render::Renderer renderer(context, prepared);
         const std::string settings = settingsKey(common, options, prepared, inputsHash);
         io::Image resumeFrom;

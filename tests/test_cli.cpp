@@ -27,6 +27,7 @@
 namespace fs = std::filesystem;
 using srbf::io::Image;
 using srbf::test::Result;
+using srbf::test::quote;
 using srbf::test::readText;
 using srbf::test::runSrbf;
 using srbf::test::scratch;
@@ -352,6 +353,32 @@ TEST(Cli, BenchMethodsKeepsTheAspectAndWritesEveryRun) {
     }
     EXPECT_TRUE(fs::exists(images / "mis_error.png"));
     EXPECT_TRUE(fs::exists(images / "ris:4_error.png"));
+
+    // tools/plot_study.py draws the figures and the report from these files (no re-rendering):
+    // every file it promises, PNGs with a PNG signature, and an HTML page that links only files
+    // that exist.
+    const fs::path figures = dir / "figures", tool = fs::path(SRBF_SCENES).parent_path() / "tools" / "plot_study.py";
+    for (const std::string& args : {quote(figures.string()) + " " + quote(csv.string()),
+                                    quote(figures.string()) + " --images " + quote(images.string()),
+                                    quote(figures.string()) + " --report " + quote(json.string())}) {
+        const std::string cmd = "/usr/bin/python3 " + quote(tool.string()) + " " + args + " > " +
+                                quote((dir / "plot.txt").string()) + " 2>&1";
+        ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd << "\n" << readText(dir / "plot.txt");
+    }
+    for (const char* name : {"scene.png", "scene.pdf", "images_images.png", "images_images.pdf", "index.html"})
+        EXPECT_TRUE(fs::exists(figures / name)) << name;
+    for (const char* name : {"scene.png", "images_images.png"})
+        EXPECT_EQ(readText(figures / name).substr(0, 8), std::string("\x89PNG\r\n\x1a\n", 8)) << name;
+    const std::string page = readText(figures / "index.html");
+    EXPECT_NE(page.find("equal time"), std::string::npos);
+    int links = 0;
+    for (std::size_t at = page.find("src='"); at != std::string::npos; at = page.find("src='", at + 1)) {
+        const std::size_t end = page.find('\'', at + 5);
+        const std::string file = page.substr(at + 5, end - at - 5);
+        EXPECT_TRUE(fs::exists(figures / file)) << file;
+        ++links;
+    }
+    EXPECT_EQ(links, 1);  // scene.png; the image grid is named after its folder, not the scene
 }
 
 TEST(Cli, OutputsNeverReplaceInputsAndComeAsOneUnit) {
@@ -675,6 +702,19 @@ TEST(Cli, AovChannelsBesideTheRadianceEqualSingleAovRenders) {
     }
     r = runSrbf({"render", scene.string(), "--aovs", "normal,albedo", "--out", (dir / "x.exr").string()}, dir);
     EXPECT_NE(r.err.find("--aovs albedo: unknown AOV"), std::string::npos) << r.err;
+}
+
+TEST(Cli, ABadDeviceFailsBeforeAnyFit) {
+    const fs::path dir = scratch();
+    const fs::path scene = writeScene(dir);
+    const fs::path cache = dir / "cache";
+    const Result r = runSrbf({"render", scene.string(), "--method", "srbf", "--device", "99", "--cache", cache.string(),
+                              "--out", (dir / "x.exr").string()},
+                             dir);
+    EXPECT_NE(r.rc, 0);
+    EXPECT_NE(r.err.find("--device 99"), std::string::npos) << r.err;
+    EXPECT_EQ(r.out.find("fitting"), std::string::npos) << r.out;
+    EXPECT_FALSE(fs::exists(cache) && !fs::is_empty(cache));
 }
 
 TEST(Cli, FifosAreRefusedNotWaitedOn) {

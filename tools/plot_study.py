@@ -4,6 +4,7 @@ re-rendering.
 
 Usage: /usr/bin/python3 tools/plot_study.py OUT_DIR RUNS.csv [RUNS.csv ...]
        /usr/bin/python3 tools/plot_study.py OUT_DIR --images IMAGES_DIR [--crop X,Y,W,H]
+       /usr/bin/python3 tools/plot_study.py OUT_DIR --report STUDY.json [STUDY.json ...]
 
 Per scene in the CSV files, OUT_DIR/<scene>.png (and .pdf) holds:
   - relMSE against spp (log-log; the mean over seeds, the band their min..max),
@@ -15,11 +16,19 @@ relMSE is the column with the reference's own noise subtracted.
 With --images, OUT_DIR/<IMAGES_DIR's name>_images.png (and .pdf) shows the reference and each
 method's image (the bench's first seed, at equal time), each with its relMSE map below it
 (log scale, 1e-4 black to 1 white); --crop marks a region of the image (pixels, from the top
-left) and adds it enlarged as an inset. Needs matplotlib from Debian
-(apt-get install python3-matplotlib).
+left) and adds it enlarged as an inset.
+
+With --report, OUT_DIR/index.html ties a study together: per `bench methods --json` file, the
+machine, the reference and its noise, every table (relMSE and efficiency against the best
+baseline, at each spp level and at equal time) and the figures of that scene found in OUT_DIR
+(<scene>.png, <scene>_images.png); it links only files that exist.
+
+Needs matplotlib from Debian (apt-get install python3-matplotlib).
 """
 import collections
 import csv
+import html
+import json
 import math
 import os
 import sys
@@ -138,11 +147,64 @@ def plot_images(images_dir, crop, out_dir):
     return stem + ".png"
 
 
+def fmt(value, digits=3):
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        return f"{value:.{digits}g}" if math.isfinite(value) else str(value)
+    return html.escape(str(value))
+
+
+def write_report(out_dir, paths):
+    parts = ["<!DOCTYPE html><html><head><meta charset='utf-8'><title>srbf study</title>",
+             "<style>body{font-family:sans-serif;max-width:1400px}table{border-collapse:collapse;margin:8px 0}"
+             "td,th{border:1px solid #ccc;padding:2px 6px;text-align:right}th{background:#eee}</style></head><body>",
+             "<h1>srbf: speed against error</h1>",
+             "<p>relMSE has the reference's own noise subtracted; efficiency is 1 / (relMSE x GPU ms); both are "
+             "relative to the best baseline of each table (mis variants). Direct lighting from environment maps "
+             "only.</p>"]
+    for path in paths:
+        with open(path) as f:
+            study = json.load(f)
+        scene = os.path.splitext(os.path.basename(study["scene"]))[0]
+        machine = study["machine"]
+        ref = study["reference"]
+        parts.append(f"<h2>{html.escape(scene)}</h2>")
+        parts.append(f"<p>{study['width']}x{study['height']}, {study['seeds']} seeds; {html.escape(machine['cpu'])} "
+                     f"({machine['hardware_threads']} threads), {html.escape(machine['device'])}; reference "
+                     f"{fmt(ref.get('spp'))} spp mis in two halves, its relMSE {fmt(ref['noise_relmse'])}.</p>")
+        for table in study["tables"]:
+            title = f"{table['spp']} spp" if table["mode"] == "spp" else f"equal time ({fmt(table['gpu_ms_budget'])} GPU ms)"
+            parts.append(f"<h3>{title}, against {html.escape(table['baseline'])}</h3><table><tr><th>method</th><th>spp</th>"
+                         "<th>GPU ms</th><th>relMSE</th><th>relMSE / baseline</th><th>efficiency / baseline</th>"
+                         "<th>deep shadow / baseline</th></tr>")
+            for row in table["rows"]:
+                parts.append("<tr>" + "".join(f"<td>{fmt(row.get(k))}</td>" for k in (
+                    "method", "spp", "gpu_ms", "relmse", "relmse_over_baseline", "efficiency",
+                    "shadow_relmse_over_baseline")) + "</tr>")
+            parts.append("</table>")
+        for figure in (f"{scene}.png", f"{scene}_images.png"):
+            if os.path.exists(os.path.join(out_dir, figure)):
+                parts.append(f"<p><img src='{html.escape(figure)}' style='max-width:100%'></p>")
+    parts.append("</body></html>")
+    out = os.path.join(out_dir, "index.html")
+    with open(out, "w") as f:
+        f.write("\n".join(parts))
+    return out
+
+
 def main(argv):
     if len(argv) < 3:
         sys.stderr.write(__doc__)
         return 2
     out_dir, paths = argv[1], argv[2:]
+    if paths[0] == "--report":
+        if len(paths) < 2:
+            sys.stderr.write(__doc__)
+            return 2
+        os.makedirs(out_dir, exist_ok=True)
+        print("wrote", write_report(out_dir, paths[1:]))
+        return 0
     if paths[0] == "--images":
         if len(paths) not in (2, 4) or (len(paths) == 4 and paths[2] != "--crop"):
             sys.stderr.write(__doc__)

@@ -1,10 +1,11 @@
 #!/bin/sh
 # Installs the Debian packages srbf builds, runs and tests with; does nothing when all are present.
-# Runs apt-get as root, or through sudo. (xvfb, xauth: the preview test presents to a virtual display.)
+# Runs apt-get as root, or through sudo. (xvfb, xauth: the preview test presents to a virtual display;
+# python3-matplotlib: tools/plot_study.py, which test_cli runs.)
 set -eu
 packages="cmake g++ pkg-config mesa-vulkan-drivers glslang-tools libvulkan-dev vulkan-validationlayers vulkan-tools
 libglm-dev libopenexr-dev libtinygltf-dev libtinyobjloader-dev zlib1g-dev nlohmann-json3-dev libstb-dev libglfw3-dev libeigen3-dev liblbfgspp-dev
-libcli11-dev libgtest-dev libembree-dev xvfb xauth"
+libcli11-dev libgtest-dev libembree-dev xvfb xauth python3-matplotlib"
 missing=""
 for p in $packages; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing="$missing $p"
