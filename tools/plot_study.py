@@ -65,7 +65,8 @@ def plot_scene(scene, rows, out_dir):
     for r in rows:
         by[(r["method"], r["mode"], float(r["spp"]) if r["mode"] == "spp" else 0.0)].append(r)
     fig, (a_spp, a_time, a_eff) = plt.subplots(1, 3, figsize=(16, 5))
-    for m in methods:
+    colours = plt.get_cmap("tab20").colors  # one colour per method (tab10 repeats after 10)
+    for k, m in enumerate(methods):
         levels = sorted(s for (mm, mode, s) in by if mm == m and mode == "spp")
         if not levels:
             continue
@@ -73,7 +74,7 @@ def plot_scene(scene, rows, out_dir):
         ms = [mean([float(r["gpu_ms"]) for r in by[(m, "spp", s)]]) for s in levels]
         mid = [mean(e) for e in err]
         style = "--" if is_baseline(m) else "-"
-        line, = a_spp.loglog(levels, mid, style, marker="o", label=m)
+        line, = a_spp.loglog(levels, mid, style, marker="o", label=m, color=colours[(2 * k) % 20 + (k // 10) % 2])
         a_spp.fill_between(levels, [min(e) for e in err], [max(e) for e in err], color=line.get_color(), alpha=0.15)
         a_time.loglog(ms, mid, style, marker="o", color=line.get_color(), label=m)
     a_spp.set_xlabel("samples per pixel")
