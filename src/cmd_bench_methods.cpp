@@ -163,7 +163,7 @@ Errors measure(const io::Image& x, const io::Image& ref, const std::vector<bool>
 struct Run {
     std::string method, mode;  // mode: "spp" or "time"
     std::uint32_t seed = 0, spp = 0;
-    double gpuMs = 0.0, wallMs = 0.0;
+    double gpuMs = 0.0, wallMs = 0.0, lastPassMs = 0.0;
     Errors err;
 };
 
@@ -397,7 +397,7 @@ void addBenchMethods(CLI::App& app) {
             o.gpuBudgetMs = budgetMs;
             render::RenderStats st;
             const io::Image image = renderer.render(o, &st);
-            runs.push_back(Run{v.name, mode, seed, st.spp, st.gpuMs, st.wallMs, measure(image, ref.mean, shadow)});
+            runs.push_back(Run{v.name, mode, seed, st.spp, st.gpuMs, st.wallMs, st.lastPassGpuMs, measure(image, ref.mean, shadow)});
             if (!args->images.empty() && seed == 1 && (budgetMs > 0.0 || spp == levels.back())) firstSeedImages[v.name] = image;
         };
         for (std::uint32_t seed = 1; seed <= args->seeds; ++seed)
@@ -479,7 +479,8 @@ void addBenchMethods(CLI::App& app) {
             nlohmann::json runList = nlohmann::json::array();
             for (const Run& r : runs)
                 runList.push_back({{"method", r.method}, {"mode", r.mode}, {"seed", r.seed}, {"spp", r.spp},
-                                   {"gpu_ms", r.gpuMs}, {"wall_ms", r.wallMs}, {"relmse", r.err.relMse},
+                                   {"gpu_ms", r.gpuMs}, {"last_pass_gpu_ms", r.lastPassMs}, {"wall_ms", r.wallMs},
+                                   {"relmse", r.err.relMse},
                                    {"relmse_minus_ref_noise", r.err.relMse - ref.noiseRelMse}, {"rmse", r.err.rmse},
                                    {"max_abs", r.err.maxAbs}, {"worst_0.1pct_share", r.err.worstShare},
                                    {"shadow_relmse", r.err.shadowRelMse}, {"nonfinite_pixels", r.err.nonFinite}});

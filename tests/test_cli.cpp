@@ -345,6 +345,17 @@ TEST(Cli, BenchMethodsKeepsTheAspectAndWritesEveryRun) {
             EXPECT_NEAR(row.at("relmse").get<double>(), sum / n, 1e-9 * std::abs(sum)) << t.dump();
         }
     }
+    // Equal time: every run stops at the pass that reaches the GPU budget (within one pass of it).
+    double budget = 0.0;
+    for (const auto& t : j.at("tables"))
+        if (t.at("mode") == "time") budget = t.at("gpu_ms_budget").get<double>();
+    ASSERT_GT(budget, 0.0);
+    for (const auto& run : j.at("runs")) {
+        if (run.at("mode") != "time") continue;
+        const double ms = run.at("gpu_ms").get<double>(), last = run.at("last_pass_gpu_ms").get<double>();
+        EXPECT_GE(ms, budget) << run.dump();
+        EXPECT_LT(ms - last, budget) << run.dump();
+    }
     // The images of the first seed (equal time) with their error maps, and the reference.
     for (const char* name : {"reference", "mis", "ris:4"}) {
         const Image img = srbf::io::readImage(images / (std::string(name) + ".exr"));

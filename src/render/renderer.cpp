@@ -281,13 +281,16 @@ io::Image Renderer::render(const RenderOptions& options, RenderStats* stats, con
     while (budget ? s.gpuMs < options.gpuBudgetMs : next < target) {
         const std::uint32_t toGrid = perPass - next % perPass;
         const std::uint32_t n = budget ? toGrid : std::min(toGrid, target - next);
+        s.lastPassGpuMs = 0.0;
         for (std::uint32_t y = 0; y < region.w; y += bandRows) {
             const std::uint32_t rows = std::min(bandRows, region.w - y);
             RenderOptions band = options;
             band.crop = glm::uvec4(region.x, region.y + y, region.x + region.z, region.y + y + rows);
             const std::size_t count = std::size_t(rows) * region.z;
             accum.upload(zeros.data(), count * sizeof(glm::vec4));
-            s.gpuMs += renderPass(accum, band, next, n);
+            const double ms = renderPass(accum, band, next, n);
+            s.gpuMs += ms;
+            s.lastPassGpuMs += ms;
             const std::vector<glm::vec4> pass = accum.download<glm::vec4>(count);
             const std::size_t at = std::size_t(y) * region.z;
             if (aov) std::copy(pass.begin(), pass.end(), aovValues.begin() + std::ptrdiff_t(at));

@@ -16,6 +16,7 @@ namespace srbf::render {
 
 struct RenderStats {
     double gpuMs = 0.0;   // sum of the passes' GPU time
+    double lastPassGpuMs = 0.0;  // the last pass's (a GPU budget stops after the pass that reaches it)
     double wallMs = 0.0;  // including submission and waits
     std::uint64_t droppedSamples = 0;  // non-finite samples replaced by 0
     std::uint32_t spp = 0;             // samples per pixel in the image (with a GPU budget: as many as fit)
