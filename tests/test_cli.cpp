@@ -345,6 +345,20 @@ TEST(Cli, BenchMethodsKeepsTheAspectAndWritesEveryRun) {
             EXPECT_NEAR(row.at("relmse").get<double>(), sum / n, 1e-9 * std::abs(sum)) << t.dump();
         }
     }
+    // Efficiency is 1 / (relMSE x GPU ms) relative to the table's baseline row, relMSE the same.
+    for (const auto& t : j.at("tables")) {
+        const nlohmann::json* base = nullptr;
+        for (const auto& row : t.at("rows"))
+            if (row.at("method") == t.at("baseline")) base = &row;
+        ASSERT_NE(base, nullptr) << t.dump();
+        for (const auto& row : t.at("rows")) {
+            const double b = base->at("relmse").get<double>() * base->at("gpu_ms").get<double>();
+            const double x = row.at("relmse").get<double>() * row.at("gpu_ms").get<double>();
+            EXPECT_NEAR(row.at("efficiency").get<double>(), b / x, 1e-9 * b / x) << row.dump();
+            EXPECT_NEAR(row.at("relmse_over_baseline").get<double>(),
+                        row.at("relmse").get<double>() / base->at("relmse").get<double>(), 1e-9) << row.dump();
+        }
+    }
     // Equal time: every run stops at the pass that reaches the GPU budget (within one pass of it).
     double budget = 0.0;
     for (const auto& t : j.at("tables"))
