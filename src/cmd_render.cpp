@@ -6,7 +6,6 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
-#include <iterator>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -156,7 +155,7 @@ void addRender(CLI::App& app) {
             try {
                 if (name == "none") throw std::invalid_argument("none is not an AOV");
                 aovKinds.push_back(render::aovFromName(name));
-            } catch (const std::exception& e) {
+            } catch (const std::exception&) {
                 throw std::runtime_error("--aovs " + name + ": unknown AOV (known: normal, depth, primitive)");
             }
         }
