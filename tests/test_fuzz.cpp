@@ -24,6 +24,8 @@
 
 #include <glm/glm.hpp>
 
+#include "fit/brdf_fit.h"
+#include "fit/brdf_lobe_file.h"
 #include "fit/lobe_file.h"
 #include "io/brdf.h"
 #include "io/image.h"
@@ -211,6 +213,32 @@ const std::vector<Target>& targets() {
              (void)b.pdf(wi, wo);
              (void)b.sample(wo, glm::dvec2(0.3, 0.7));
          }},
+        {"brdf_lobes", ".lobes",
+         [] {
+             srbf::fit::BrdfLobeFile f;
+             f.inputHash = 0x1234;
+             f.inputSource = "garnet_red.brdf";
+             f.layout = srbf::fit::BrdfBinLayout{2, 8, 16, 80.0};
+             f.lobes = 2;
+             f.lambdaMin = 0.05f;
+             f.lambdaMax = 1000.0f;
+             f.maxRounds = 3;
+             f.threshold = 1e-3;
+             f.relativeError = 0.04;
+             for (int b = 0; b < 2; ++b) {
+                 srbf::fit::BrdfBinFit bin;
+                 bin.thetaO = srbf::fit::brdfBinThetaO(b, 2);
+                 bin.relativeError = 0.01;
+                 const double a = 0.3 * b;
+                 bin.lobes = {{glm::vec3(float(std::sin(a)), 0.0f, float(std::cos(a))), 12.5f, glm::vec3(0.1f, 0.2f, 0.3f)},
+                              {glm::vec3(0.0f, 0.0f, 1.0f), 0.5f, glm::vec3(0.0f, 1e-7f, 0.7f)}};
+                 f.bins.push_back(bin);
+             }
+             std::ostringstream out;
+             srbf::fit::writeBrdfLobes(out, f);
+             return text(out.str());
+         },
+         [](const fs::path& p) { (void)srbf::fit::readBrdfLobeFile(p); }},
         {"env_lobes", ".lobes",
          [] {
              srbf::fit::EnvLobeFile file;
@@ -317,6 +345,6 @@ TEST_P(Fuzz, ReaderSurvivesMutatedInputs) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Readers, Fuzz, ::testing::Values("scene", "gltf", "ply", "ply_ascii", "obj", "exr", "hdr", "cornell",
-                                                            "rgl", "env_lobes"),
+                                                            "rgl", "brdf_lobes", "env_lobes"),
                          [](const ::testing::TestParamInfo<std::string>& info) { return info.param; });
 #endif
