@@ -138,7 +138,8 @@ render::PreparedScene loadPreparedScene(const RenderArgs& args, bool fitLobes,
                                         const std::function<void(const scene::Scene&)>& checkScene) {
     const scene::Scene scene = scene::loadScene(args.scene);
     if (checkScene) checkScene(scene);
-    render::PreparedScene prepared = render::prepareScene(scene);
+    std::vector<io::Image> envImages;  // decoded once, for the fits too
+    render::PreparedScene prepared = render::prepareScene(scene, fitLobes ? &envImages : nullptr);
     std::printf("scene %s: %zu triangles (%zu degenerate dropped), %zu env map(s); BVH %u nodes, depth %u, "
                 "built in %.1f ms\n",
                 args.scene.c_str(), scene.mesh.triangles.size(), scene.degenerateTriangles, scene.envmaps.size(),
@@ -147,7 +148,7 @@ render::PreparedScene loadPreparedScene(const RenderArgs& args, bool fitLobes,
         render::SrbfFitSettings fit = args.fit;
         fit.cacheDir = args.cache;
         fit.useCache = !args.noCache;
-        render::prepareSrbfLobes(scene, prepared, fit);
+        render::prepareSrbfLobes(scene, prepared, fit, &envImages);
     }
     return prepared;
 }

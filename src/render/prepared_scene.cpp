@@ -22,7 +22,7 @@ static_assert(sizeof(MaterialGpu) == 64, "MaterialGpu must match std430");
 static_assert(sizeof(EnvMapGpu) == 96, "EnvMapGpu must match std430");
 static_assert(sizeof(TriangleAttr) == 48, "TriangleAttr must match std430");
 
-PreparedScene prepareScene(const scene::Scene& scene) {
+PreparedScene prepareScene(const scene::Scene& scene, std::vector<io::Image>* envImages) {
     PreparedScene p;
     p.camera = scene.camera;
     const glm::vec3 view = scene.camera.target - scene.camera.eye;
@@ -68,7 +68,7 @@ PreparedScene prepareScene(const scene::Scene& scene) {
 
     for (const scene::EnvMap& e : scene.envmaps) {
         io::TexelReport report;
-        const io::Image img = io::readImage(e.file, io::TexelPolicy::Radiance, &report);
+        io::Image img = io::readImage(e.file, io::TexelPolicy::Radiance, &report);
         if (report.negative > 0)
             std::fprintf(stderr, "srbf: %s: %zu negative texel values (min %g) clamped to 0\n", e.file.string().c_str(),
                          report.negative, double(report.minValue));
@@ -112,6 +112,7 @@ PreparedScene prepareScene(const scene::Scene& scene) {
         }
         g.scale.y = float(power * double(std::abs(e.scale)));  // normalised below
         p.envmaps.push_back(g);
+        if (envImages) envImages->push_back(std::move(img));
     }
     // Map-choice probabilities and their CDF intervals.
     double totalPower = 0.0;

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "accel/bvh.h"
+#include "io/image.h"
 #include "lib/integrator.glsl"
 #include "scene/scene.h"
 
@@ -90,9 +91,10 @@ void setSrbfLobes(PreparedScene& scene, const std::vector<SrbfLobe>& envWorld,
 // Reads the environment maps (texel policy of srbf::io::readImage: NaN/Inf is an error,
 // negative texels are clamped and reported on stderr), builds their sampling distributions
 // (luminance x sin theta per texel; maps chosen in proportion to their scaled power), loads the
-// measured BRDFs (.brdf Cornell, .binary MERL) with their sampling distributions, and builds
-// the BVH.
-PreparedScene prepareScene(const scene::Scene& scene);
+// measured BRDFs (io::loadMeasured) with their sampling distributions, and builds the BVH.
+// envImages, if given, receives the decoded maps (in scene order), so that the SRBF fits need
+// not decode them again (prepareSrbfLobes).
+PreparedScene prepareScene(const scene::Scene& scene, std::vector<io::Image>* envImages = nullptr);
 
 // Push constants for a pass of `samples` samples starting at sample `firstSample`.
 RenderPush makeRenderPush(const PreparedScene& scene, const RenderOptions& options, std::uint32_t firstSample,

@@ -71,11 +71,12 @@ void writeCacheEntry(const std::filesystem::path& dir, const std::function<void(
     }
 }
 
-std::vector<fit::EnvLobe> envLobes(const scene::EnvMap& e, const SrbfFitSettings& s, const std::filesystem::path& dir) {
+// The cache key hashes the decoded map (what the fit sees), so the file is not read again.
+std::vector<fit::EnvLobe> envLobes(const scene::EnvMap& e, const io::Image& map, const SrbfFitSettings& s,
+                                   const std::filesystem::path& dir) {
     std::ostringstream settings;
-    settings << "env v2 lobes=" << s.envLobes << " max_error=" << s.envMaxError;
-    const std::filesystem::path file = dir / ("env-" + key(hashFile(e.file), settings.str()) + ".lobes");
-    const io::Image map = io::readImage(e.file);
+    settings << "env v3 lobes=" << s.envLobes << " max_error=" << s.envMaxError;
+    const std::filesystem::path file = dir / ("env-" + key(fit::hashImage(map), settings.str()) + ".lobes");
     const auto cached = !s.useCache ? std::nullopt
                                     : readCacheEntry<fit::EnvLobeFile>(file, &fit::readEnvLobeFile, [&](const fit::EnvLobeFile& f) {
                                           if (f.requestedLobes != s.envLobes || f.maxError != s.envMaxError)
@@ -103,7 +104,8 @@ std::vector<fit::EnvLobe> envLobes(const scene::EnvMap& e, const SrbfFitSettings
     return r.lobes;
 }
 
-std::vector<fit::BrdfBinFit> brdfLobes(const scene::Material& m, const SrbfFitSettings& s,
+// `table`: the measured material's table as already loaded (nullptr for Lambert).
+std::vector<fit::BrdfBinFit> brdfLobes(const scene::Material& m, const io::BrdfTable* table, const SrbfFitSettings& s,
                                        const std::filesystem::path& dir) {
     std::ostringstream settings;
     settings << "brdf v2 lobes=" << s.brdfLobes << " bins=" << s.brdfBins;
@@ -140,10 +142,9 @@ std::vector<fit::BrdfBinFit> brdfLobes(const scene::Material& m, const SrbfFitSe
                     cached->layout.bins, cached->lobes, file.string().c_str(), cached->relativeError);
         return cached->bins;
     }
-    const io::BrdfTable table = fit::loadBrdfInput(spec);
     fit::BrdfBinLayout layout;
     layout.bins = s.brdfBins;
-    const fit::BrdfFitData data = fit::makeBrdfFitData(table, layout);
+    const fit::BrdfFitData data = fit::makeBrdfFitData(table ? *table : fit::loadBrdfInput(spec), layout);
     fit::BrdfFitOptions options;
     options.lobes = s.brdfLobes;
     const auto start = std::chrono::steady_clock::now();
@@ -165,16 +166,36 @@ std::filesystem::path defaultCacheDir() {
     return std::filesystem::temp_directory_path() / "srbf-cache";
 }
 
-void prepareSrbfLobes(const scene::Scene& scene, PreparedScene& prepared, const SrbfFitSettings& settings) {
+void prepareSrbfLobes(const scene::Scene& scene, PreparedScene& prepared, const SrbfFitSettings& settings,
+                      const std::vector<io::Image>* envImages) {
     const std::filesystem::path dir = settings.cacheDir.empty() ? defaultCacheDir() : settings.cacheDir;
+    if (envImages && envImages->size() != scene.envmaps.size())
+        throw std::invalid_argument("prepareSrbfLobes: one decoded image per env map expected");
     std::vector<SrbfLobe> env;
-    for (const scene::EnvMap& e : scene.envmaps)
-        for (const fit::EnvLobe& l : envLobes(e, settings, dir))
+    for (std::size_t k = 0; k < scene.envmaps.size(); ++k) {
+        const scene::EnvMap& e = scene.envmaps[k];
+        const io::Image map = envImages ? io::Image() : io::readImage(e.file);
+        for (const fit::EnvLobe& l : envLobes(e, envImages ? (*envImages)[k] : map, settings, dir))
             env.push_back(SrbfLobe{e.rotation * l.axis, l.sharpness, l.rgb * e.scale});
+    }
     std::vector<std::vector<std::vector<SrbfLobe>>> materials;
-    for (const scene::Material& m : scene.materials) {
+    for (std::size_t i = 0; i < scene.materials.size(); ++i) {
+        const scene::Material& m = scene.materials[i];
+        // A measured material's table, from the prepared scene's texels (MaterialGpu::table).
+        std::optional<io::BrdfTable> table;
+        if (m.type == scene::Material::Type::Measured && i < prepared.materials.size()) {
+            const glm::uvec4 t = prepared.materials[i].table;
+            io::BrdfTable b;
+            b.nThetaH = t.x;
+            b.nThetaD = t.y;
+            b.nPhiD = t.z;
+            b.source = m.file.string();
+            const auto first = prepared.brdfTexels.begin() + std::ptrdiff_t(3 * std::size_t(t.w));
+            b.rgb.assign(first, first + std::ptrdiff_t(3 * b.cells()));
+            table = std::move(b);
+        }
         std::vector<std::vector<SrbfLobe>> bins;
-        for (const fit::BrdfBinFit& b : brdfLobes(m, settings, dir)) {
+        for (const fit::BrdfBinFit& b : brdfLobes(m, table ? &*table : nullptr, settings, dir)) {
             std::vector<SrbfLobe> lobes;
             for (const fit::BrdfLobe& l : b.lobes) lobes.push_back(SrbfLobe{l.axis, l.sharpness, l.rgb});
             bins.push_back(std::move(lobes));

@@ -28,6 +28,9 @@ std::filesystem::path defaultCacheDir();
 
 // Fits or loads every env map's and material's lobes (printing which, and the fit errors) and
 // installs them in `prepared` (world-space env lobes: each map's rotation and scale applied).
-void prepareSrbfLobes(const scene::Scene& scene, PreparedScene& prepared, const SrbfFitSettings& settings);
+// envImages: the maps as prepareScene decoded them (else each is read again); a measured
+// material's table is taken from `prepared`, so no input is decoded twice.
+void prepareSrbfLobes(const scene::Scene& scene, PreparedScene& prepared, const SrbfFitSettings& settings,
+                      const std::vector<io::Image>* envImages = nullptr);
 
 }  // namespace srbf::render
