@@ -5,8 +5,8 @@
 // The cache is a folder of lobe files (the formats of fit/lobe_file.h and
 // fit/brdf_lobe_file.h), one per input and settings, named
 //   env-<key>.lobes, brdf-<key>.lobes
-// where <key> is the FNV-1a hash of the input file's bytes (or of a Lambert albedo) and of
-// the settings that change the fit. Default folder: $SRBF_CACHE, else $XDG_CACHE_HOME/srbf,
+// where <key> is the FNV-1a hash of the input (an env map's decoded texels, fit::hashImage; a
+// measured file's bytes; a Lambert albedo) and of the settings that change the fit. Default folder: $SRBF_CACHE, else $XDG_CACHE_HOME/srbf,
 // else ~/.cache/srbf; `--cache DIR` overrides. Deleting the folder is always safe.
 #include <filesystem>
 
