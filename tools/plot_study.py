@@ -3,7 +3,7 @@
 re-rendering.
 
 Usage: /usr/bin/python3 tools/plot_study.py OUT_DIR RUNS.csv [RUNS.csv ...]
-       /usr/bin/python3 tools/plot_study.py OUT_DIR --images IMAGES_DIR [--crop X,Y,W,H]
+       /usr/bin/python3 tools/plot_study.py OUT_DIR --images IMAGES_DIR [--crop X,Y,W,H|auto]
        /usr/bin/python3 tools/plot_study.py OUT_DIR --report STUDY.json [STUDY.json ...]
 
 Per scene in the CSV files, OUT_DIR/<scene>.png (and .pdf) holds:
@@ -16,7 +16,8 @@ relMSE is the column with the reference's own noise subtracted.
 With --images, OUT_DIR/<IMAGES_DIR's name>_images.png (and .pdf) shows the reference and each
 method's image (the bench's first seed, at equal time), each with its relMSE map below it
 (log scale, 1e-4 black to 1 white); --crop marks a region of the image (pixels, from the top
-left) and adds it enlarged as an inset.
+left; auto: the centre, a quarter of each side) and adds it enlarged as an inset, the same
+region for every method.
 
 With --report, OUT_DIR/index.html ties a study together: per `bench methods --json` file, the
 machine, the reference and its noise, every table (relMSE and efficiency against the best
@@ -122,6 +123,8 @@ def plot_images(images_dir, crop, out_dir):
         top = axes[0][k]
         top.imshow(image)
         top.set_title(name, fontsize=9)
+        if crop == "auto":  # the centre, a quarter of each side
+            crop = [image.shape[1] * 3 // 8, image.shape[0] * 3 // 8, max(1, image.shape[1] // 4), max(1, image.shape[0] // 4)]
         if crop:
             x, y, w, h = crop
             top.add_patch(matplotlib.patches.Rectangle((x - 0.5, y - 0.5), w, h, fill=False, color="yellow", lw=1))
@@ -210,9 +213,14 @@ def main(argv):
         if len(paths) not in (2, 4) or (len(paths) == 4 and paths[2] != "--crop"):
             sys.stderr.write(__doc__)
             return 2
-        crop = [int(v) for v in paths[3].split(",")] if len(paths) == 4 else None
-        if crop is not None and (len(crop) != 4 or min(crop) < 0 or crop[2] == 0 or crop[3] == 0):
-            sys.stderr.write("plot_study: --crop takes X,Y,W,H (pixels, W and H positive)\n")
+        crop = None
+        if len(paths) == 4:
+            try:
+                crop = "auto" if paths[3] == "auto" else [int(v) for v in paths[3].split(",")]
+            except ValueError:
+                crop = []
+        if crop not in (None, "auto") and (len(crop) != 4 or min(crop) < 0 or crop[2] == 0 or crop[3] == 0):
+            sys.stderr.write("plot_study: --crop takes X,Y,W,H (pixels, W and H positive) or auto\n")
             return 2
         os.makedirs(out_dir, exist_ok=True)
         print("wrote", plot_images(paths[1], crop, out_dir))

@@ -23,7 +23,7 @@ mkdir -p "$out"
 for s in $scenes; do
     # shellcheck disable=SC2086
     build/srbf bench methods "scenes/$s.json" $opts --csv "$out/$s.csv" --json "$out/$s.json" --images "$out/$s"
-    /usr/bin/python3 tools/plot_study.py "$out" --images "$out/$s"
+    /usr/bin/python3 tools/plot_study.py "$out" --images "$out/$s" --crop auto
 done
 csvs="" jsons=""
 for s in $scenes; do csvs="$csvs $out/$s.csv"; jsons="$jsons $out/$s.json"; done
