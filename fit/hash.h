@@ -1,9 +1,15 @@
 #pragma once
-// 64-bit FNV-1a: the input hashes of the lobe files and the keys of the render's fit cache.
+// 64-bit FNV-1a: the input hashes of the lobe files, the keys of the render's fit cache, and a
+// render's record of its inputs.
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
+#include <filesystem>
+#include <fstream>
 #include <span>
+#include <stdexcept>
+#include <string>
+#include <vector>
 
 namespace srbf::fit {
 
@@ -32,5 +38,19 @@ struct Fnv1a {
         }
     }
 };
+
+// FNV-1a of the files' bytes, one after another (a fit cache key; a render's inputs).
+inline std::uint64_t hashFiles(const std::vector<std::filesystem::path>& files) {
+    Fnv1a h;
+    std::vector<char> buffer(1 << 16);
+    for (const std::filesystem::path& f : files) {
+        std::ifstream in(f, std::ios::binary);
+        if (!in) throw std::runtime_error(f.string() + ": cannot read");
+        while (in.read(buffer.data(), std::streamsize(buffer.size())) || in.gcount() > 0)
+            h.bytes(buffer.data(), std::size_t(in.gcount()));
+        if (in.bad()) throw std::runtime_error(f.string() + ": error while reading it");
+    }
+    return h.value;
+}
 
 }  // namespace srbf::fit

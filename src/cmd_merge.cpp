@@ -91,13 +91,7 @@ void addMerge(CLI::App& app) {
         }
         const std::uint32_t first = s0.first, end = shards.back().end, spp = end - first;
         io::Image merged(s0.image.width, s0.image.height);
-        std::uint64_t dropped = 0;
-        for (std::size_t i = 0; i < pixels; ++i) {
-            const glm::vec3 v = sum.mean(i, spp);
-            for (int c = 0; c < 3; ++c) merged.rgb[3 * i + std::size_t(c)] = v[c];
-            dropped += sum.dropped(i);
-        }
-        merged.sums = sum.words();
+        const std::uint64_t dropped = sum.writeImage(merged, spp);
         merged.metadata = s0.image.metadata;
         auto set = [&](const std::string& key, const std::string& value) {
             for (auto& [k, v] : merged.metadata)

@@ -5,7 +5,6 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
-#include <fstream>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -59,19 +58,6 @@ private:
     bool quiet_, tty_, printed_ = false;
     double lastMs_ = 0.0;
 };
-
-// FNV-1a of the files' bytes, in the order given (the scene's inputs: the scene file, maps,
-// BRDFs, meshes), so that a resumed render or a shard is refused when any of them changed.
-std::uint64_t hashFiles(const std::vector<std::filesystem::path>& files) {
-    fit::Fnv1a h;
-    std::vector<char> buffer(1 << 16);
-    for (const std::filesystem::path& f : files) {
-        std::ifstream in(f, std::ios::binary);
-        while (in.read(buffer.data(), std::streamsize(buffer.size())) || in.gcount() > 0) h.bytes(buffer.data(), std::size_t(in.gcount()));
-        if (in.bad()) throw std::runtime_error(f.string() + ": error while reading it");
-    }
-    return h.value;
-}
 
 // Everything a render's samples depend on, as recorded in its EXR (srbf:settings): a resumed
 // render must match it exactly to continue the same sample sequence.
@@ -184,7 +170,7 @@ void addRender(CLI::App& app) {
             std::vector<std::pair<std::string, std::filesystem::path>> outputs = {{"--out", out}};
             if (!args->noPng) outputs.emplace_back("--png", png);
             io::checkOutputs(outputs, scene.inputs);  // the image to resume may be replaced: it is read first
-            inputsHash = hashFiles(scene.inputs);
+            inputsHash = fit::hashFiles(scene.inputs);  // any changed input refuses a resume or merge
             try {
                 (void)render::renderRegion(scene.camera, options);  // before any fit
             } catch (const std::invalid_argument& e) {

@@ -196,6 +196,15 @@ void checkUnbiased(const std::vector<io::Image>& images, const std::vector<scene
     }
 }
 
+// The sky of EveryMethodConvergesUnderASmoothSky with a broad bright patch (texels x 20..25,
+// y 8..11), for the measured materials.
+io::Image skyWithPatch() {
+    return makeMap(64, 32, [](int x, int y) {
+        const bool patch = y >= 8 && y < 12 && x >= 20 && x < 26;
+        return vec3(0.3f + 0.01f * y, 0.4f, 0.5f + 0.005f * x) + (patch ? vec3(30.0f, 25.0f, 20.0f) : vec3(0.0f));
+    });
+}
+
 }  // namespace
 
 // Every pixel is an independent estimate of the same integral (the Sobol' sampler scrambles
@@ -242,10 +251,7 @@ TEST_F(EstimatorTest, MeasuredGarnetRedConvergesWithEveryMethod) {
     // The paper's material (Cornell Garnet Red, tabulated) on the tilted plane seen at 40
     // degrees, under the sky and a broad bright patch: the BRDF-sampling table, the defensive
     // cosine share and MIS must all be unbiased.
-    const io::Image sky = makeMap(64, 32, [](int x, int y) {
-        const bool patch = y >= 8 && y < 12 && x >= 20 && x < 26;
-        return vec3(0.3f + 0.01f * y, 0.4f, 0.5f + 0.005f * x) + (patch ? vec3(30.0f, 25.0f, 20.0f) : vec3(0.0f));
-    });
+    const io::Image sky = skyWithPatch();
     checkUnbiased({sky}, {{save("sky_patch.exr", sky), test::rotationY(30.0f), 1.0f}},
                   {{"cosine", kMethodCosine, kHeuristicPower, 2048},
                    {"brdf", kMethodBrdf, kHeuristicPower, 1024},
@@ -274,10 +280,7 @@ TEST_F(EstimatorTest, MeasuredRglConvergesWithEveryMethod) {
         out << test::tensorFile(test::ggxModelFields());
         ASSERT_TRUE(out.good());
     }
-    const io::Image sky = makeMap(64, 32, [](int x, int y) {
-        const bool patch = y >= 8 && y < 12 && x >= 20 && x < 26;
-        return vec3(0.3f + 0.01f * y, 0.4f, 0.5f + 0.005f * x) + (patch ? vec3(30.0f, 25.0f, 20.0f) : vec3(0.0f));
-    });
+    const io::Image sky = skyWithPatch();
     checkUnbiased({sky}, {{save("sky_patch.exr", sky), test::rotationY(30.0f), 1.0f}},
                   {{"brdf", kMethodBrdf, kHeuristicPower, 2048},
                    {"mis power", kMethodMis, kHeuristicPower, 64},

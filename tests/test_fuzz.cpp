@@ -105,6 +105,13 @@ void writeSceneSupport() {
     writeBytes(fuzzDir() / "tri.gltf", text(gltfText()));
 }
 
+// Every mesh format's reader: loadMesh tells them apart by content.
+void readMesh(const fs::path& p) {
+    srbf::scene::ObjectGeometry geometry;
+    srbf::scene::MeshStats stats;
+    srbf::scene::loadMesh(p, glm::dmat4(1.0), geometry, stats);
+}
+
 // One fuzz target: its seed and the reader that must survive any mutation of it.
 struct Target {
     const char* name;
@@ -127,11 +134,7 @@ const std::vector<Target>& targets() {
          },
          [](const fs::path& p) { (void)srbf::scene::loadScene(p); }},
         {"gltf", ".gltf", [] { return text(gltfText()); },
-         [](const fs::path& p) {
-             srbf::scene::ObjectGeometry geometry;
-             srbf::scene::MeshStats stats;
-             srbf::scene::loadMesh(p, glm::dmat4(1.0), geometry, stats);
-         }},
+         readMesh},
         {"ply", ".ply",
          [] {
              // A binary little-endian PLY (float positions, a quad and a triangle), after an
@@ -147,11 +150,7 @@ const std::vector<Target>& targets() {
              t.append(reinterpret_cast<const char*>(tri), sizeof(tri));
              return text(t);
          },
-         [](const fs::path& p) {
-             srbf::scene::ObjectGeometry geometry;
-             srbf::scene::MeshStats stats;
-             srbf::scene::loadMesh(p, glm::dmat4(1.0), geometry, stats);
-         }},
+         readMesh},
         {"ply_ascii", ".ply",
          [] {
              return text("ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
@@ -159,21 +158,13 @@ const std::vector<Target>& targets() {
                          "property list uchar int vertex_indices\nend_header\n0 0 0 0 0 1\n1 0 0 0 0 1\n1 1 0 0 0 1\n"
                          "0 1 0.5 0 0 1\n4 0 1 2 3\n3 0 2 3\n");
          },
-         [](const fs::path& p) {
-             srbf::scene::ObjectGeometry geometry;
-             srbf::scene::MeshStats stats;
-             srbf::scene::loadMesh(p, glm::dmat4(1.0), geometry, stats);
-         }},
+         readMesh},
         {"obj", ".obj",
          [] {
              return text("# fuzz seed\no quad\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0.5\nvn 0 0 1\nvt 0 0\n"
                          "f 1//1 2//1 3//1 4//1\nf -4 -2 -1\nl 1 2\n");
          },
-         [](const fs::path& p) {
-             srbf::scene::ObjectGeometry geometry;
-             srbf::scene::MeshStats stats;
-             srbf::scene::loadMesh(p, glm::dmat4(1.0), geometry, stats);
-         }},
+         readMesh},
         {"exr", ".exr",
          [] {
              srbf::io::Image image(8, 4);

@@ -1,5 +1,7 @@
 #include "io/files.h"
 
+#include <fstream>
+#include <iterator>
 #include <stdexcept>
 #include <system_error>
 
@@ -40,6 +42,15 @@ void checkOutputs(const std::vector<std::pair<std::string, std::filesystem::path
                 throw std::runtime_error(option + " " + path.string() + ": is also the " + outputs[j].first +
                                          " output; choose another");
     }
+}
+
+std::string readInputFile(const std::filesystem::path& path, std::uintmax_t maxBytes, std::vector<unsigned char>& bytes) {
+    if (std::string problem = inputFileProblem(path, maxBytes); !problem.empty()) return problem;
+    std::ifstream in(path, std::ios::binary);
+    if (!in) return "cannot open it";
+    bytes.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+    if (in.bad()) return "error while reading it";
+    return "";
 }
 
 }  // namespace srbf::io

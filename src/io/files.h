@@ -19,6 +19,10 @@ inline constexpr double kMaxInputValue = 1e20;
 // opening, so that a FIFO never blocks a run and /dev/zero is never read to exhaustion.
 std::string inputFileProblem(const std::filesystem::path& path, std::uintmax_t maxBytes = UINTMAX_MAX);
 
+// Reads the whole of an input file into `bytes` after inputFileProblem's checks: "" on
+// success, else the problem (those above, "cannot open it", "error while reading it").
+std::string readInputFile(const std::filesystem::path& path, std::uintmax_t maxBytes, std::vector<unsigned char>& bytes);
+
 // Whether a and b name the same existing file (device and inode, after links): false if
 // either does not exist.
 bool sameFile(const std::filesystem::path& a, const std::filesystem::path& b);

@@ -5,8 +5,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
-#include <fstream>
-#include <iterator>
 #include <map>
 #include <numbers>
 
@@ -57,12 +55,7 @@ std::size_t dtypeSize(std::uint8_t t) {
 class TensorFile {
 public:
     explicit TensorFile(const std::filesystem::path& path) : path_(path.string()) {
-        if (const std::string problem = inputFileProblem(path, std::uintmax_t(1) << 30); !problem.empty())
-            fail(problem);
-        std::ifstream in(path, std::ios::binary);
-        if (!in) fail("cannot open the file");
-        bytes_.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-        if (in.bad()) fail("error while reading the file");
+        if (const std::string problem = readInputFile(path, std::uintmax_t(1) << 30, bytes_); !problem.empty()) fail(problem);
         std::size_t at = 0;
         auto take = [&](void* out, std::size_t n, const char* what) {
             if (bytes_.size() - at < n) fail(std::string("the file ends inside its header (") + what + ")");

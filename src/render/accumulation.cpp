@@ -70,11 +70,17 @@ std::vector<std::uint32_t> Accumulation::words() const {
     return out;
 }
 
-glm::vec3 Accumulation::mean(std::size_t i, std::uint64_t samples) const {
-    glm::vec3 m;
-    for (int c = 0; c < 3; ++c)
-        m[c] = static_cast<float>(std::ldexp(static_cast<double>(sum_[3 * i + std::size_t(c)]), -kFractionBits) / double(samples));
-    return m;
+std::uint64_t Accumulation::writeImage(io::Image& image, std::uint64_t samples) const {
+    if (image.rgb.size() != 3 * pixels()) throw std::invalid_argument("an image of another size than the accumulation");
+    std::uint64_t dropped = 0;
+    for (std::size_t i = 0; i < pixels(); ++i) {
+        for (int c = 0; c < 3; ++c)
+            image.rgb[3 * i + std::size_t(c)] = static_cast<float>(
+                std::ldexp(static_cast<double>(sum_[3 * i + std::size_t(c)]), -kFractionBits) / double(samples));
+        dropped += dropped_[i];
+    }
+    image.sums = words();
+    return dropped;
 }
 
 }  // namespace srbf::render

@@ -34,9 +34,10 @@ public:
     void add(const Accumulation& other);  // same size
     std::vector<std::uint32_t> words() const;
 
-    // The mean of `samples` samples at pixel i (the float nearest to sum / samples).
-    glm::vec3 mean(std::size_t i, std::uint64_t samples) const;
-    std::uint64_t dropped(std::size_t i) const { return dropped_[i]; }
+    // The image of `samples` samples: rgb the float nearest to sum / samples, and the
+    // accumulation itself (io::Image::sums). `image` has this many pixels. Returns the number
+    // of dropped (non-finite) samples.
+    std::uint64_t writeImage(io::Image& image, std::uint64_t samples) const;
 
 private:
     std::vector<__int128> sum_;

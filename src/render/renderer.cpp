@@ -311,12 +311,12 @@ io::Image Renderer::render(const RenderOptions& options, RenderStats* stats, con
     image.originY = int(region.y);
     image.fullWidth = cam.width;
     image.fullHeight = cam.height;
-    for (std::size_t i = 0; i < pixels; ++i) {
-        const glm::vec3 v = aov ? glm::vec3(aovValues[i]) : sum.mean(i, s.spp);
-        for (int c = 0; c < 3; ++c) image.rgb[3 * i + c] = v[c];
-        if (!aov) s.droppedSamples += sum.dropped(i);
+    if (aov) {
+        for (std::size_t i = 0; i < pixels; ++i)
+            for (int c = 0; c < 3; ++c) image.rgb[3 * i + c] = aovValues[i][c];
+    } else {
+        s.droppedSamples = sum.writeImage(image, s.spp);
     }
-    if (!aov) image.sums = sum.words();
     if (stats) *stats = s;
     return image;
 }

@@ -3,9 +3,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
-#include <fstream>
 #include <functional>
-#include <iterator>
 #include <optional>
 #include <sstream>
 #include <stdexcept>
@@ -21,15 +19,6 @@
 namespace srbf::render {
 
 namespace {
-
-std::uint64_t hashFile(const std::filesystem::path& path) {
-    std::ifstream in(path, std::ios::binary);
-    if (!in) throw std::runtime_error(path.string() + ": cannot read");
-    const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    fit::Fnv1a h;
-    h.bytes(bytes.data(), bytes.size());
-    return h.value;
-}
 
 std::string key(std::uint64_t input, const std::string& settings) {
     fit::Fnv1a h{input};
@@ -121,7 +110,7 @@ std::vector<fit::BrdfBinFit> brdfLobes(const scene::Material& m, const io::BrdfT
         input = h.value;
     } else {
         spec = m.file.string();
-        input = hashFile(m.file);
+        input = fit::hashFiles({m.file});
     }
     const std::filesystem::path file = dir / ("brdf-" + key(input, settings.str()) + ".lobes");
     // The fit's own record of its input: a measured file's name (the key already hashes its

@@ -11,9 +11,7 @@
 
 #include <cstdint>
 #include <cstring>
-#include <fstream>
 #include <functional>
-#include <iterator>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -31,18 +29,8 @@ bool externalExists(const std::string& path, void*) {
 }
 
 bool readExternal(std::vector<unsigned char>* out, std::string* err, const std::string& path, void* files) {
-    if (const std::string problem = io::inputFileProblem(path, 0xFFFFFFFFu); !problem.empty()) {
-        *err = problem;
-        return false;
-    }
-    std::ifstream in(path, std::ios::binary);
-    if (!in) {
-        *err = "cannot open it";
-        return false;
-    }
-    out->assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-    if (in.bad()) {
-        *err = "error while reading it";
+    if (std::string problem = io::readInputFile(path, 0xFFFFFFFFu, *out); !problem.empty()) {
+        *err = std::move(problem);
         return false;
     }
     static_cast<std::vector<std::filesystem::path>*>(files)->push_back(path);

@@ -13,8 +13,6 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
-#include <fstream>
-#include <iterator>
 #include <limits>
 #include <optional>
 #include <string>
@@ -27,11 +25,8 @@ namespace {
 [[noreturn]] void fail(const std::string& msg) { throw MeshError(msg); }
 
 std::vector<unsigned char> readBytes(const std::filesystem::path& file) {
-    if (const std::string problem = io::inputFileProblem(file, kMaxMeshFileBytes); !problem.empty()) fail(problem);
-    std::ifstream in(file, std::ios::binary);
-    if (!in) fail("cannot open the file");
-    std::vector<unsigned char> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    if (in.bad()) fail("error while reading the file");
+    std::vector<unsigned char> bytes;
+    if (const std::string problem = io::readInputFile(file, kMaxMeshFileBytes, bytes); !problem.empty()) fail(problem);
     return bytes;
 }
 
