@@ -92,6 +92,10 @@ void addMerge(CLI::App& app) {
         const std::uint32_t first = s0.first, end = shards.back().end, spp = end - first;
         io::Image merged(s0.image.width, s0.image.height);
         const std::uint64_t dropped = sum.writeImage(merged, spp);
+        merged.originX = s0.image.originX;  // a crop stays where it was (settings' crop= is common)
+        merged.originY = s0.image.originY;
+        merged.fullWidth = s0.image.fullWidth;
+        merged.fullHeight = s0.image.fullHeight;
         merged.metadata = s0.image.metadata;
         auto set = [&](const std::string& key, const std::string& value) {
             for (auto& [k, v] : merged.metadata)

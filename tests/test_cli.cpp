@@ -687,6 +687,20 @@ TEST(Cli, CropEqualsTheSamePixelsOfTheWholeRender) {
     for (int y = 0; y < crop.height; ++y)
         for (int x = 0; x < crop.width; ++x)
             ASSERT_EQ(std::memcmp(crop.texel(x, y), whole.texel(x + 5, y + 3), 3 * sizeof(float)), 0) << x << ", " << y;
+    // Shards of a crop merge into the crop, in its place.
+    for (const char* range : {"0:4", "4:8"}) {
+        r = runSrbf({"render", scene.string(), "--samples", range, "--crop", "5", "3", "19", "12", "--no-png", "--out",
+                     (dir / (std::string("crop_") + range[0] + ".exr")).string()},
+                    dir);
+        ASSERT_EQ(r.rc, 0) << r.err;
+    }
+    r = runSrbf({"merge", (dir / "crop_m.exr").string(), (dir / "crop_0.exr").string(), (dir / "crop_4.exr").string()}, dir);
+    ASSERT_EQ(r.rc, 0) << r.err;
+    const Image merged = srbf::io::readImage(dir / "crop_m.exr");
+    EXPECT_EQ(merged.originX, 5);
+    EXPECT_EQ(merged.originY, 3);
+    EXPECT_EQ(merged.fullWidth, 24);
+    EXPECT_EQ(merged.rgb, crop.rgb);
     // A crop outside the image is refused before anything is rendered.
     r = runSrbf({"render", scene.string(), "--crop", "0", "0", "25", "16", "--out", (dir / "x.exr").string()}, dir);
     EXPECT_NE(r.rc, 0);
