@@ -8,8 +8,10 @@ layout(binding = 4) uniform samplerBuffer uEnvTexels;
 layout(std430, binding = 2) readonly buffer Attrs { TriangleAttr attrs[]; };
 layout(std430, binding = 3) readonly buffer Materials { MaterialGpu materials[]; };
 layout(std430, binding = 5) readonly buffer EnvMaps { EnvMapGpu envmaps[]; };
-layout(std430, binding = 7) readonly buffer Dist { float dist[]; };
-#define DIST_FETCH(i) dist[i]
+// Every sampling distribution (lib/distribution.glsl), one R32F texel per float: lavapipe reads
+// texel buffers faster than storage buffers, and they reach further.
+layout(binding = 7) uniform samplerBuffer uDist;
+#define DIST_FETCH(i) texelFetch(uDist, int(i)).x
 // The measured BRDF tables, one RGBA32F texel per cell (texel buffers reach further than storage
 // buffers and read faster on lavapipe).
 layout(binding = 8) uniform samplerBuffer uBrdfTexels;

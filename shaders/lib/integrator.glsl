@@ -4,8 +4,8 @@
 //
 // GLSL includers declare, before including: uBvhNodes, uBvhTris (usamplerBuffer),
 // uEnvTexels (samplerBuffer, RGBA32F), and buffers holding `TriangleAttr attrs[]`,
-// `MaterialGpu materials[]`, `EnvMapGpu envmaps[]`, `float dist[]` (every sampling
-// distribution, with `#define DIST_FETCH(i) dist[i]`) and `vec3 brdfTableFetch(uint)`
+// `MaterialGpu materials[]`, `EnvMapGpu envmaps[]`, every sampling distribution behind
+// `#define DIST_FETCH(i)` (lib/distribution.glsl), and `vec3 brdfTableFetch(uint)`
 // reading the measured BRDF tables, and `SgLobeGpu lobeFetch(uint)` reading the SRBF lobes
 // (env lobes first, then every material's BRDF lobes).
 #ifndef SRBF_INTEGRATOR_GLSL

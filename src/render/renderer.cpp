@@ -44,7 +44,7 @@ gpu::Buffer storage(gpu::Context& ctx, const std::vector<T>& items) {
 // Bindings 0..10 of the render kernels (render_body.glsl), in order.
 std::vector<VkDescriptorType> renderBindings() {
     const VkDescriptorType texel = VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER, storage = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
-    return {texel, texel, storage, storage, texel, storage, storage, storage, texel, texel, storage};
+    return {texel, texel, storage, storage, texel, storage, storage, texel, texel, texel, storage};
 }
 
 // The render kernels (Renderer::kernel): the one for any method and the AOVs, one per method
@@ -153,15 +153,14 @@ Renderer::Renderer(gpu::Context& context, const PreparedScene& scene)
       materials_(storage(context, scene.materials)),
       envTexels_(texels(context, scene.envTexels, VK_FORMAT_R32G32B32A32_SFLOAT)),
       envmaps_(storage(context, scene.envmaps)),
-      dist_(storage(context, scene.dist)),
+      dist_(texels(context, scene.dist, VK_FORMAT_R32_SFLOAT)),
       brdfTexels_(texels(context, rgbaTexels(scene.brdfTexels), VK_FORMAT_R32G32B32A32_SFLOAT)),
       lobes_(texels(context, scene.lobes, VK_FORMAT_R32G32B32A32_SFLOAT)),  // 2 texels per lobe
       kernels_(kKernelCount) {
-    const std::uint64_t storageLimit = context.info().maxStorageBufferRange;
-    if (scene.dist.size() * sizeof(float) > storageLimit)
-        throw std::runtime_error("the scene's sampling distributions (" + std::to_string(scene.dist.size() * sizeof(float) >> 20) +
-                                 " MiB) exceed this device's storage buffer range (" + std::to_string(storageLimit >> 20) + " MiB)");
     const std::uint64_t limit = context.info().maxTexelBufferElements;
+    if (scene.dist.size() > limit)
+        throw std::runtime_error("the scene's sampling distributions (" + std::to_string(scene.dist.size()) +
+                                 " floats) exceed this device's texel buffers (" + std::to_string(limit) + " elements)");
     if (scene.brdfTexels.size() / 3 > limit)
         throw std::runtime_error("the scene's measured BRDF tables (" + std::to_string(scene.brdfTexels.size() / 3) +
                                  " cells, 1,458,000 per measured file) exceed this device's texel buffers (" +
