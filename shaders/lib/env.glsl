@@ -1,0 +1,139 @@
+// The environment maps: radiance lookups, and the env technique (sampleEnv / pdfEnv):
+// importance sampling of the maps' texel distributions, full or MIS-compensated.
+#ifndef SRBF_ENV_GLSL
+#define SRBF_ENV_GLSL
+#include "distribution.glsl"
+#include "latlong.glsl"
+#include "scene.glsl"
+
+SRBF_BEGIN
+
+SRBF_FN vec3 envToMap(EnvMapGpu e, vec3 w) {
+    return vec3(dot(vec3(e.toMap0), w), dot(vec3(e.toMap1), w), dot(vec3(e.toMap2), w));
+}
+
+SRBF_FN vec3 envFromMap(EnvMapGpu e, vec3 d) {
+    // The rows of toMap are the columns of its inverse (a rotation).
+    return d.x * vec3(e.toMap0) + d.y * vec3(e.toMap1) + d.z * vec3(e.toMap2);
+}
+
+// The texel (x, y) of map e at lat-long position uv.
+SRBF_FN uvec2 envCell(EnvMapGpu e, vec2 uv) {
+    return uvec2(min(uint(uv.x * float(e.extent.y)), e.extent.y - 1u), min(uint(uv.y * float(e.extent.z)), e.extent.z - 1u));
+}
+
+// Radiance arriving from direction w (unit, world space): the sum of every map, each looked
+// up piecewise-constant (nearest texel), which is what env importance sampling integrates.
+SRBF_FN vec3 envRadiance(SCENE_PARAM uint count, vec3 w) {
+    vec3 radiance = vec3(0.0f);
+    for (uint m = 0u; m < count; ++m) {
+        EnvMapGpu e = SCENE_ENVMAP(m);
+        vec2 uv = directionToLatlong(envToMap(e, w));
+        uvec2 c = envCell(e, uv);
+        radiance += e.scale.x * vec3(SCENE_ENV_TEXEL(e.extent.x + c.y * e.extent.y + c.x));
+    }
+    return radiance;
+}
+
+// The offset of a map's sampling distribution: proportional to luminance x solid angle, or
+// (compensated, for MIS with BRDF sampling; Karlik et al. 2019, as pbrt-v4) to
+// max(0, luminance - its mean) x solid angle, which leaves the dim texels to the BRDF samples.
+SRBF_FN uint envDistOffset(EnvMapGpu e, bool compensated) { return compensated ? e.sampling.x : e.extent.w; }
+
+// Solid-angle pdf of sampleEnv for direction w: the mixture over maps of
+// P(map) * p_map(u, v) / (2 pi^2 sin theta), theta that of w in the map's frame.
+SRBF_FN float pdfEnv(SCENE_PARAM uint count, bool compensated, vec3 w) {
+    float pdf = 0.0f;
+    for (uint m = 0u; m < count; ++m) {
+        EnvMapGpu e = SCENE_ENVMAP(m);
+        if (e.scale.y <= 0.0f) continue;
+        vec3 d = envToMap(e, w);
+        float sinTheta = sqrt(d.x * d.x + d.z * d.z);
+        if (sinTheta <= 0.0f) continue;
+        vec2 uv = directionToLatlong(d);
+        uvec2 c = envCell(e, uv);
+        float pdfUv = distPdfCell(SCENE_DIST envDistOffset(e, compensated), e.extent.y, e.extent.z, c.x, c.y);
+        pdf += e.scale.y * latlongPdfToSolidAngle(pdfUv, sinTheta);
+    }
+    return pdf;
+}
+
+// envRadiance and pdfEnv of one direction, sharing each map's lookup (the RIS candidates need
+// both): pdfs.x is the full distributions' pdf, pdfs.y the compensated ones'.
+SRBF_FN vec3 envRadiancePdfs(SCENE_PARAM uint count, vec3 w, OUT(vec2) pdfs) {
+    vec3 radiance = vec3(0.0f);
+    pdfs = vec2(0.0f);
+    for (uint m = 0u; m < count; ++m) {
+        EnvMapGpu e = SCENE_ENVMAP(m);
+        vec3 d = envToMap(e, w);
+        vec2 uv = directionToLatlong(d);
+        uvec2 c = envCell(e, uv);
+        radiance += e.scale.x * vec3(SCENE_ENV_TEXEL(e.extent.x + c.y * e.extent.y + c.x));
+        float sinTheta = sqrt(d.x * d.x + d.z * d.z);
+        if (e.scale.y > 0.0f && sinTheta > 0.0f) {
+            vec2 pdfUv = vec2(distPdfCell(SCENE_DIST e.extent.w, e.extent.y, e.extent.z, c.x, c.y),
+                              distPdfCell(SCENE_DIST e.sampling.x, e.extent.y, e.extent.z, c.x, c.y));
+            pdfs += e.scale.y * vec2(latlongPdfToSolidAngle(pdfUv.x, sinTheta), latlongPdfToSolidAngle(pdfUv.y, sinTheta));
+        }
+    }
+    return radiance;
+}
+
+// Picks a map by u.x (proportional to its power), then a direction inside it by u.yz.
+// Returns false when no map can be chosen (wi is then (0, 1, 0)). Its pdf is pdfEnv's.
+SRBF_FN bool sampleEnvDirection(SCENE_PARAM uint count, bool compensated, vec3 u, OUT(vec3) wi) {
+    wi = vec3(0.0f, 1.0f, 0.0f);
+    for (uint m = 0u; m < count; ++m) {
+        EnvMapGpu e = SCENE_ENVMAP(m);
+        if (u.x >= e.scale.z && u.x < e.scale.w) {
+            float pdfUv;
+            vec2 uv = distSample(SCENE_DIST envDistOffset(e, compensated), e.extent.y, e.extent.z, vec2(u.y, u.z), pdfUv);
+            wi = envFromMap(e, latlongToDirection(uv));
+            return true;
+        }
+    }
+    return false;
+}
+
+// sampleEnvDirection (from the compensated distributions or the full ones) with the radiance
+// and both pdfs there (envRadiancePdfs). With one map they are read off the sampled cell,
+// without a second lookup (the same values but where a direction on a cell edge rounds into
+// the neighbour, a set of measure zero).
+SRBF_FN bool sampleEnvRadiance(SCENE_PARAM uint count, bool compensated, vec3 u, OUT(vec3) wi, OUT(vec3) L,
+                               OUT(vec2) pdfs) {
+    if (count != 1u) {
+        bool ok = sampleEnvDirection(SCENE_ARG count, compensated, u, wi);
+        L = envRadiancePdfs(SCENE_ARG count, wi, pdfs);
+        return ok;
+    }
+    EnvMapGpu e = SCENE_ENVMAP(0u);
+    wi = vec3(0.0f, 1.0f, 0.0f);
+    L = vec3(0.0f);
+    pdfs = vec2(0.0f);
+    if (!(e.scale.y > 0.0f)) return false;
+    float pdfUv;
+    vec2 uv = distSample(SCENE_DIST envDistOffset(e, compensated), e.extent.y, e.extent.z, vec2(u.y, u.z), pdfUv);
+    wi = envFromMap(e, latlongToDirection(uv));
+    uvec2 c = envCell(e, uv);
+    L = e.scale.x * vec3(SCENE_ENV_TEXEL(e.extent.x + c.y * e.extent.y + c.x));
+    float other = distPdfCell(SCENE_DIST envDistOffset(e, !compensated), e.extent.y, e.extent.z, c.x, c.y);
+    float sinTheta = sin(kPi * uv.y);
+    if (sinTheta > 0.0f) {
+        vec2 pdfsUv = compensated ? vec2(other, pdfUv) : vec2(pdfUv, other);
+        pdfs = e.scale.y * vec2(latlongPdfToSolidAngle(pdfsUv.x, sinTheta), latlongPdfToSolidAngle(pdfsUv.y, sinTheta));
+    }
+    return true;
+}
+
+// sampleEnvDirection with its pdf (pdfEnv). Returns false when no map can be sampled (all
+// black) or the pdf is 0.
+SRBF_FN bool sampleEnv(SCENE_PARAM uint count, bool compensated, vec3 u, OUT(vec3) wi, OUT(float) pdf) {
+    pdf = 0.0f;
+    if (!sampleEnvDirection(SCENE_ARG count, compensated, u, wi)) return false;
+    pdf = pdfEnv(SCENE_ARG count, compensated, wi);
+    return pdf > 0.0f;
+}
+
+SRBF_END
+
+#endif

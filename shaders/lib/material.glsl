@@ -1,0 +1,97 @@
+// Materials in the local shading frame (z = shading normal): evaluation, and their own
+// importance sampling (materialSample / materialPdf: a Lambert's cosine, a measured table's
+// tabulated rho cos mixed with the cosine).
+#ifndef SRBF_MATERIAL_GLSL
+#define SRBF_MATERIAL_GLSL
+#include "brdf_table.glsl"
+#include "distribution.glsl"
+#include "frame.glsl"
+#include "sampling.glsl"
+#include "scene.glsl"
+
+SRBF_BEGIN
+
+// f_r(wi, wo) in 1/sr; 0 unless both are above the shading horizon.
+SRBF_FN vec3 materialEval(SCENE_PARAM MaterialGpu m, vec3 wi, vec3 wo) {
+    if (wi.z <= 0.0f || wo.z <= 0.0f) return vec3(0.0f);
+    if (m.kind.x == kMaterialLambert) return vec3(m.albedo) * kInvPi;
+    BrdfTableDesc t;
+    t.nThetaH = m.table.x;
+    t.nThetaD = m.table.y;
+    t.nPhiD = m.table.z;
+    t.base = m.table.w;
+    return brdfTableEval(SCENE_BRDF t, wi, wo);
+}
+
+// The theta_o bin of a measured material's sampling distributions, and phi_o.
+SRBF_FN uint brdfBin(vec3 wo) {
+    float thetaO = atan(length(vec2(wo.x, wo.y)), wo.z);
+    return min(uint(thetaO / (0.5f * kPi) * float(kBrdfThetaOBins)), kBrdfThetaOBins - 1u);
+}
+
+// What materialPdf and materialSample need of wo, computed once per shading point: the
+// offset of the theta_o bin's sampling distribution (measured) and phi_o.
+struct MaterialSampling {
+    uint offset;
+    float phiO;
+};
+
+SRBF_FN MaterialSampling materialSampling(MaterialGpu m, vec3 wo) {
+    MaterialSampling ms;
+    ms.phiO = atan(wo.y, wo.x);
+    ms.offset = m.kind.x == kMaterialLambert ? 0u : m.kind.y + brdfBin(wo) * m.kind.z;
+    return ms;
+}
+
+// The two parts of materialSample's solid-angle pdf at wi (wo above the horizon: ms is
+// materialSampling's for it): x, the tabulated rho cos distribution (Lambert: the cosine), and
+// y, the cosine's; the pdf is materialPdfMix of them.
+SRBF_FN vec2 materialPdfParts(SCENE_PARAM MaterialGpu m, MaterialSampling ms, vec3 wi) {
+    if (wi.z <= 0.0f) return vec2(0.0f);
+    float pdfCos = pdfCosineHemisphere(wi.z);
+    if (m.kind.x == kMaterialLambert) return vec2(pdfCos);
+    float sinThetaI = length(vec2(wi.x, wi.y));
+    if (sinThetaI <= 0.0f) return vec2(0.0f, pdfCos);
+    float thetaI = atan(sinThetaI, wi.z);
+    float phi = atan(wi.y, wi.x) - ms.phiO;
+    if (phi < 0.0f) phi += kTwoPi;
+    if (phi >= kTwoPi) phi -= kTwoPi;
+    uint x = min(uint(phi * kInvTwoPi * float(kBrdfPhiBins)), kBrdfPhiBins - 1u);
+    uint y = min(uint(thetaI / (0.5f * kPi) * float(kBrdfThetaBins)), kBrdfThetaBins - 1u);
+    float pdfUv = distPdfCell(SCENE_DIST ms.offset, kBrdfPhiBins, kBrdfThetaBins, x, y);
+    // (u, v) = (phi / 2 pi, theta / (pi / 2)): d omega = pi^2 sin(theta) du dv.
+    return vec2(pdfUv / (kPi * kPi * sinThetaI), pdfCos);
+}
+
+SRBF_FN float materialPdfMix(MaterialGpu m, vec2 parts) {
+    return m.kind.x == kMaterialLambert ? parts.x : (1.0f - kBrdfDefensive) * parts.x + kBrdfDefensive * parts.y;
+}
+
+SRBF_FN float materialPdfAt(SCENE_PARAM MaterialGpu m, MaterialSampling ms, vec3 wi) {
+    return materialPdfMix(m, materialPdfParts(SCENE_ARG m, ms, wi));
+}
+
+SRBF_FN float materialPdf(SCENE_PARAM MaterialGpu m, vec3 wi, vec3 wo) {
+    if (wo.z <= 0.0f) return 0.0f;
+    return materialPdfAt(SCENE_ARG m, materialSampling(m, wo), wi);
+}
+
+// Importance-samples wi (local frame) from u in [0,1)^3.
+SRBF_FN vec3 materialSampleAt(SCENE_PARAM MaterialGpu m, MaterialSampling ms, vec3 u) {
+    if (m.kind.x == kMaterialLambert) return sampleCosineHemisphere(vec2(u.y, u.z));
+    if (u.x < kBrdfDefensive) return sampleCosineHemisphere(vec2(u.y, u.z));
+    float pdfUv;
+    vec2 uv = distSample(SCENE_DIST ms.offset, kBrdfPhiBins, kBrdfThetaBins, vec2(u.y, u.z), pdfUv);
+    float phi = kTwoPi * uv.x + ms.phiO;
+    float theta = 0.5f * kPi * uv.y;
+    float st = sin(theta);
+    return vec3(st * cos(phi), st * sin(phi), cos(theta));
+}
+
+SRBF_FN vec3 materialSample(SCENE_PARAM MaterialGpu m, vec3 wo, vec3 u) {
+    return materialSampleAt(SCENE_ARG m, materialSampling(m, wo), u);
+}
+
+SRBF_END
+
+#endif
