@@ -231,8 +231,8 @@ TEST(ProductSampling, MixtureOfKeptProductsFollowsItsPdf) {
     EXPECT_GT(r.p, 0.01);
 }
 
-TEST(RisSampling, SrbfLobeProposalFollowsItsPdf) {
-    // kMethodRis's SRBF BRDF proposal (risLobeSample) against its pdf (risLobePdf of risLobes)
+TEST(BrdfTechnique, FittedLobesFollowTheirPdf) {
+    // The BRDF technique's fitted lobes (sampleBrdfLobes) against their pdf (pdfBrdfLobes of brdfLobes)
     // over the whole sphere: random lobes of one theta_o bin from broad to very sharp, one
     // black, rotated by phi_o; the pdf integrates to 1 and the lobe sums are the lobes.
     std::mt19937 rng(11);
@@ -249,10 +249,8 @@ TEST(RisSampling, SrbfLobeProposalFollowsItsPdf) {
     MaterialGpu m{};
     m.kind = uvec4(kMaterialMeasured, 0u, 0u, 0u);
     m.srbf = uvec4(0u, 1u, std::uint32_t(lobes.size()), 0u);
-    SurfacePoint sp{};
-    sp.ns = sp.ng = vec3(0, 0, 1);
     const vec3 wo = normalize(vec3(0.5f, 0.6f, 0.6f));
-    const RisShading r = risShading(view, sp, m, wo, kRisTargetTrue, kRisProposalSrbf, 0u, false);
+    const BrdfShading r = brdfShading(view, m, wo, kRisProposalSrbf, false, 0u);
     ASSERT_EQ(r.proposal, kRisProposalSrbf);
     double albedo = 0.0;
     for (std::size_t k = 0; k + 1 < lobes.size(); ++k)
@@ -266,83 +264,97 @@ TEST(RisSampling, SrbfLobeProposalFollowsItsPdf) {
         direct += std::exp(double(lobes[k].rgbLogLum.w)) *
                   std::exp(-double(lobes[k].axisSharpness.w) *
                            (1.0 - double(dot(rotateZ(vec3(lobes[k].axisSharpness), phiO), probe))));
-    EXPECT_NEAR(risLobes(view, r, probe), direct, 1e-4 * direct);
+    EXPECT_NEAR(brdfLobes(view, r, probe), direct, 1e-4 * direct);
     const SphereCheck c = checkSphereSampler(
-        [&](vec3 w) { return double(risLobePdf(r, risLobes(view, r, w), pdfCosineHemisphere(w.z))); },
+        [&](vec3 w) { return double(pdfBrdfLobes(r, brdfLobes(view, r, w), pdfCosineHemisphere(w.z))); },
         [&](vec3& w) {
-            w = risLobeSample(view, r, vec3(u(rng), u(rng), u(rng)));
+            w = sampleBrdfLobes(view, r, vec3(u(rng), u(rng), u(rng)));
             return true;
         },
         false, 8, 500000);
-    std::printf("SRBF lobe proposal: pdf integral %.5f, chi2 %.1f (dof %d), p = %.3g\n", c.integral, c.chi2.stat,
+    std::printf("fitted BRDF lobes: pdf integral %.5f, chi2 %.1f (dof %d), p = %.3g\n", c.integral, c.chi2.stat,
                 c.chi2.dof, c.chi2.p);
     EXPECT_NEAR(c.integral, 1.0, 3e-3);
     EXPECT_GT(c.chi2.p, 0.01);
 }
 
+// Two rotated env maps of different sizes, one with a bright small patch, with their full and
+// MIS-compensated distributions (here built as luminance minus the map's mean, clamped at 0,
+// times the solid angle, which prepareScene also does; the estimator tests check that
+// prepareScene's give unbiased MIS), for the env techniques' chi-square tests.
+struct TwoMaps {
+    std::vector<vec4> texels;
+    std::vector<float> dist;
+    std::vector<EnvMapGpu> maps;
+    float q0 = 0.0f;  // the first map's share of the power
+
+    TwoMaps() {
+        auto makeMap = [](int w, int h, auto f) {
+            std::vector<vec4> texels;
+            std::vector<double> weights;
+            for (int y = 0; y < h; ++y)
+                for (int x = 0; x < w; ++x) {
+                    const vec3 v = f(x, y);
+                    texels.emplace_back(v, 0.0f);
+                    weights.push_back(double(luminance(v)) * latlongTexelSolidAngle(y, w, h));
+                }
+            return std::make_pair(texels, weights);
+        };
+        const auto [t0, w0] = makeMap(32, 16, [](int x, int y) { return vec3(0.2f + 0.05f * y, 0.3f, 0.1f + 0.02f * x); });
+        const auto [t1, w1] =
+            makeMap(64, 32, [](int x, int y) { return (y == 9 && x >= 10 && x < 13) ? vec3(300.0f) : vec3(0.0f); });
+        texels = t0;
+        texels.insert(texels.end(), t1.begin(), t1.end());
+        auto compensate = [](std::vector<double> w, int width, int height) {
+            double power = 0.0;
+            for (double v : w) power += v;
+            for (int y = 0; y < height; ++y) {
+                const double solidAngle = latlongTexelSolidAngle(y, width, height);
+                for (int x = 0; x < width; ++x) {
+                    double& v = w[std::size_t(y * width + x)];
+                    v = std::max(0.0, v / solidAngle - power / (4.0 * M_PI)) * solidAngle;
+                }
+            }
+            return w;
+        };
+        const double p0 = render::appendDistribution2D(w0, 32, 16, dist);
+        const std::uint32_t offset1 = std::uint32_t(dist.size());
+        const double p1 = render::appendDistribution2D(w1, 64, 32, dist);
+        const std::uint32_t compensated0 = std::uint32_t(dist.size());
+        render::appendDistribution2D(compensate(w0, 32, 16), 32, 16, dist);
+        const std::uint32_t compensated1 = std::uint32_t(dist.size());
+        render::appendDistribution2D(compensate(w1, 64, 32), 64, 32, dist);
+        maps.resize(2);
+        for (int m = 0; m < 2; ++m) {
+            const glm::mat3 toMap = glm::transpose(test::rotationY(m == 0 ? 40.0f : -110.0f));
+            maps[m].toMap0 = vec4(toMap[0][0], toMap[1][0], toMap[2][0], 0);
+            maps[m].toMap1 = vec4(toMap[0][1], toMap[1][1], toMap[2][1], 0);
+            maps[m].toMap2 = vec4(toMap[0][2], toMap[1][2], toMap[2][2], 0);
+        }
+        maps[0].extent = uvec4(0u, 32u, 16u, 0u);
+        maps[1].extent = uvec4(32u * 16u, 64u, 32u, offset1);
+        maps[0].sampling = uvec4(compensated0, 0u, 0u, 0u);
+        maps[1].sampling = uvec4(compensated1, 0u, 0u, 0u);
+        q0 = float(p0 / (p0 + p1));
+        maps[0].scale = vec4(1.0f, q0, 0.0f, q0);
+        maps[1].scale = vec4(1.0f, 1.0f - q0, q0, 1.0f);
+    }
+    void into(SceneView& view) const {
+        view.envTexels = texels.data();
+        view.envmaps = maps.data();
+        view.dist = dist.data();
+    }
+};
+
 class EnvSampling : public ::testing::TestWithParam<bool> {};
 
 TEST_P(EnvSampling, SamplesFollowThePdfWhichIntegratesToOne) {
-    // sampleEnv / pdfEnv (integrator.glsl) on the CPU over two rotated maps of different sizes,
-    // one with a bright small patch: chi-square over the sphere, and the pdf's integral; with
-    // the full distributions and with MIS-compensated ones (here built as luminance minus the
-    // map's mean, clamped at 0, times the solid angle, which prepareScene also does; the
-    // estimator tests check that prepareScene's give unbiased MIS).
+    // sampleEnv / pdfEnv (env.glsl) on the CPU over TwoMaps: chi-square over the sphere, and the
+    // pdf's integral; with the full distributions and with the compensated ones.
     const bool compensated = GetParam();
-    auto makeMap = [](int w, int h, auto f) {
-        std::vector<vec4> texels;
-        std::vector<double> weights;
-        for (int y = 0; y < h; ++y)
-            for (int x = 0; x < w; ++x) {
-                const vec3 v = f(x, y);
-                texels.emplace_back(v, 0.0f);
-                weights.push_back(double(luminance(v)) * latlongTexelSolidAngle(y, w, h));
-            }
-        return std::make_pair(texels, weights);
-    };
-    const auto [t0, w0] = makeMap(32, 16, [](int x, int y) { return vec3(0.2f + 0.05f * y, 0.3f, 0.1f + 0.02f * x); });
-    const auto [t1, w1] = makeMap(64, 32, [](int x, int y) { return (y == 9 && x >= 10 && x < 13) ? vec3(300.0f) : vec3(0.0f); });
-    std::vector<vec4> texels = t0;
-    texels.insert(texels.end(), t1.begin(), t1.end());
-    auto compensate = [](std::vector<double> w, int width, int height) {
-        double power = 0.0;
-        for (double v : w) power += v;
-        for (int y = 0; y < height; ++y) {
-            const double solidAngle = latlongTexelSolidAngle(y, width, height);
-            for (int x = 0; x < width; ++x) {
-                double& v = w[std::size_t(y * width + x)];
-                v = std::max(0.0, v / solidAngle - power / (4.0 * M_PI)) * solidAngle;
-            }
-        }
-        return w;
-    };
-    std::vector<float> dist;
-    const double p0 = render::appendDistribution2D(w0, 32, 16, dist);
-    const std::uint32_t offset1 = std::uint32_t(dist.size());
-    const double p1 = render::appendDistribution2D(w1, 64, 32, dist);
-    const std::uint32_t compensated0 = std::uint32_t(dist.size());
-    render::appendDistribution2D(compensate(w0, 32, 16), 32, 16, dist);
-    const std::uint32_t compensated1 = std::uint32_t(dist.size());
-    render::appendDistribution2D(compensate(w1, 64, 32), 64, 32, dist);
-    std::vector<EnvMapGpu> maps(2);
-    for (int m = 0; m < 2; ++m) {
-        const glm::mat3 toMap = glm::transpose(test::rotationY(m == 0 ? 40.0f : -110.0f));
-        maps[m].toMap0 = vec4(toMap[0][0], toMap[1][0], toMap[2][0], 0);
-        maps[m].toMap1 = vec4(toMap[0][1], toMap[1][1], toMap[2][1], 0);
-        maps[m].toMap2 = vec4(toMap[0][2], toMap[1][2], toMap[2][2], 0);
-    }
-    maps[0].extent = uvec4(0u, 32u, 16u, 0u);
-    maps[1].extent = uvec4(32u * 16u, 64u, 32u, offset1);
-    maps[0].sampling = uvec4(compensated0, 0u, 0u, 0u);
-    maps[1].sampling = uvec4(compensated1, 0u, 0u, 0u);
-    const float q0 = float(p0 / (p0 + p1));
-    maps[0].scale = vec4(1.0f, q0, 0.0f, q0);
-    maps[1].scale = vec4(1.0f, 1.0f - q0, q0, 1.0f);
+    const TwoMaps env;
     SceneView view{};
-    view.envTexels = texels.data();
-    view.envmaps = maps.data();
-    view.dist = dist.data();
-
+    env.into(view);
     std::mt19937 rng(3);
     std::uniform_real_distribution<float> u(0.0f, 1.0f);
     const SphereCheck c = checkSphereSampler([&](vec3 w) { return double(pdfEnv(view, 2u, compensated, w)); },
@@ -356,7 +368,7 @@ TEST_P(EnvSampling, SamplesFollowThePdfWhichIntegratesToOne) {
     const test::Chi2& r = c.chi2;
     const double integral = c.integral;
     std::printf("env sampling (2 maps, %.3f / %.3f of the power%s): pdf integral %.5f, chi2 %.1f (dof %d), p = %.3g\n",
-                q0, 1.0f - q0, compensated ? ", compensated" : "", integral, r.stat, r.dof, r.p);
+                env.q0, 1.0f - env.q0, compensated ? ", compensated" : "", integral, r.stat, r.dof, r.p);
     // The midpoint rule (96 x 96 points per bin) over bins that cut through texels, where the
     // pdf jumps: it converges slowly (8: 1.9%, 32: 0.6%, 96: 0.2% off), hence 3e-3.
     EXPECT_NEAR(integral, 1.0, 3e-3);
@@ -364,3 +376,52 @@ TEST_P(EnvSampling, SamplesFollowThePdfWhichIntegratesToOne) {
 }
 
 INSTANTIATE_TEST_SUITE_P(FullAndCompensated, EnvSampling, ::testing::Bool());
+
+TEST(ProductSampling, TechniqueWithItsEnvShareFollowsItsPdf) {
+    // The products technique (sampleSrbfProducts / pdfSrbfProducts): the kept products of random
+    // env and BRDF lobes mixed with env sampling of TwoMaps at share 0.4, and with no product
+    // kept (then env sampling alone, whatever the share): chi-square over the sphere, the pdf's
+    // integral, and the pdf sampleSrbfProducts returns is pdfSrbfProducts's.
+    std::mt19937 rng(13);
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    std::normal_distribution<float> g;
+    auto randomDir = [&] { return normalize(vec3(g(rng), g(rng), g(rng))); };
+    std::vector<SgLobeGpu> lobes;
+    const std::uint32_t envLobes = 10, bins = 2, perBin = 3;
+    for (std::uint32_t i = 0; i < envLobes + bins * perBin; ++i)
+        lobes.push_back(SgLobeGpu{vec4(randomDir(), std::pow(10.0f, -0.5f + 2.5f * u(rng))),
+                                  vec4(vec3(1.0f), std::log(0.1f + 10.0f * u(rng)))});
+    const TwoMaps env;
+    SceneView view{};
+    env.into(view);
+    view.lobes = lobes.data();
+    MaterialGpu m{};
+    m.srbf = uvec4(0u, bins, perBin, 0u);
+    const ProductSet kept = buildProducts(view, m, normalize(vec3(0.1f, 0.3f, 0.9f)), normalize(vec3(0.4f, 0.1f, 0.8f)),
+                                          envLobes, 6u);
+    ASSERT_EQ(kept.count, 6u);
+    for (const bool empty : {false, true}) {
+        ProductSet ps = kept;
+        if (empty) ps.count = 0u;
+        const float share = 0.4f;
+        double worstPdf = 0.0;
+        const SphereCheck c = checkSphereSampler(
+            [&](vec3 w) { return double(pdfSrbfProducts(view, ps, share, 2u, w)); },
+            [&](vec3& w) {
+                float pdf;
+                if (!sampleSrbfProducts(view, ps, share, 2u, u(rng), vec3(u(rng), u(rng), u(rng)),
+                                        vec3(u(rng), u(rng), u(rng)), w, pdf))
+                    return false;
+                const double expect = pdfSrbfProducts(view, ps, share, 2u, w);
+                worstPdf = std::max(worstPdf, std::abs(pdf - expect) / expect);
+                return pdf > 0.0f;
+            },
+            true, 96, 500000);
+        ASSERT_EQ(c.failed, 0);
+        std::printf("products technique (%u lobes kept, env share %.1f): pdf integral %.5f, chi2 %.1f (dof %d), p = %.3g\n",
+                    ps.count, empty ? 1.0 : share, c.integral, c.chi2.stat, c.chi2.dof, c.chi2.p);
+        EXPECT_NEAR(c.integral, 1.0, 3e-3);  // as EnvSampling's: the env part's jumps inside bins
+        EXPECT_GT(c.chi2.p, 0.01);
+        EXPECT_LT(worstPdf, 1e-6);
+    }
+}

@@ -7,6 +7,7 @@
 #include "env.glsl"
 #include "material.glsl"
 #include "products.glsl"
+#include "brdf_technique.glsl"
 #include "ris.glsl"
 #include "scene.glsl"
 
@@ -30,6 +31,18 @@ SRBF_FN float misWeight(uint heuristic, float pdfA, float pdfB) {
     if (!(pdfA > 0.0f)) return 0.0f;
     float r = pdfB / pdfA;
     return heuristic == kHeuristicPower ? 1.0f / (1.0f + r * r) : 1.0f / (1.0f + r);
+}
+
+// What a direction wi (world; wiL the same in the local frame) drawn with density pdf adds:
+// weight x f cos L / pdf where it counts (pdf > 0, above both horizons, f non-zero and, when
+// shadows are traced, unoccluded), else 0. The true BRDF and radiance are always evaluated;
+// the techniques' pdfs only shape where samples go.
+SRBF_FN vec3 directLight(SCENE_PARAM SurfacePoint s, MaterialGpu m, vec3 wo, uint envCount, bool shadows, vec3 wi,
+                         vec3 wiL, float pdf, float weight) {
+    if (!(pdf > 0.0f) || !(wiL.z > 0.0f) || !(dot(wi, s.ng) > 0.0f)) return vec3(0.0f);
+    vec3 f = materialEval(SCENE_ARG m, wiL, wo);
+    if (!(f.x > 0.0f || f.y > 0.0f || f.z > 0.0f) || (shadows && occluded(SCENE_ARG s, wi))) return vec3(0.0f);
+    return weight * f * wiL.z * envRadiance(SCENE_ARG envCount, wi) / pdf;
 }
 
 // One sample of pixel `pixel`: returns radiance (rgb) for the estimators, or the AOV value.
@@ -94,29 +107,21 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
     // the fitted lobes (the paper's SRBF-based BRDF importance sampling).
     bool lobeBrdf = method == kMethodBrdfSrbf;
     if (lobeBrdf) method = kMethodMis;
-    RisShading brdfTechnique =
-        risShading(SCENE_ARG s, m, wo, kRisTargetTrue, lobeBrdf ? kRisProposalSrbf : kRisProposalTable, pc.options2.y, 0u);
-    // Each technique draws wi, and the sample adds f cos L V / pdf times its MIS weight
-    // (1 when the technique is used alone). The true BRDF and the true radiance are always
-    // evaluated; the pdfs only shape where samples go.
+    BrdfShading brdf = brdfShading(SCENE_ARG m, wo, lobeBrdf ? kRisProposalSrbf : kRisProposalTable, false, pc.options2.y);
+    // Each technique draws one direction, which adds f cos L V / pdf times its MIS weight (1 for
+    // a technique used alone; directLight).
     if (method == kMethodCosine) {
         vec3 wiL = sampleCosineHemisphere(vec2(uEnv.y, uEnv.z));
-        vec3 wi = frameToWorld(s.ns, wiL);
-        float pdf = pdfCosineHemisphere(wiL.z);
-        if (pdf > 0.0f && dot(wi, s.ng) > 0.0f && !occluded(SCENE_ARG s, wi))
-            result = materialEval(SCENE_ARG m, wiL, wo) * wiL.z * envRadiance(SCENE_ARG envCount, wi) / pdf;
+        result += directLight(SCENE_ARG s, m, wo, envCount, shadows, frameToWorld(s.ns, wiL), wiL,
+                              pdfCosineHemisphere(wiL.z), 1.0f);
     }
     if (method == kMethodEnv || method == kMethodMis) {
         vec3 wi;
         float pdfE;
         if (sampleEnv(SCENE_ARG envCount, method == kMethodMis && compensated, uEnv, wi, pdfE)) {
             vec3 wiL = frameToLocal(s.ns, wi);
-            vec3 f = materialEval(SCENE_ARG m, wiL, wo);
-            if (wiL.z > 0.0f && dot(wi, s.ng) > 0.0f && (f.x > 0.0f || f.y > 0.0f || f.z > 0.0f) &&
-                (!shadows || !occluded(SCENE_ARG s, wi))) {
-                float weight = method == kMethodMis ? misWeight(heuristic, pdfE, risBrdfPdf(SCENE_ARG brdfTechnique, wiL)) : 1.0f;
-                result += weight * f * wiL.z * envRadiance(SCENE_ARG envCount, wi) / pdfE;
-            }
+            float weight = method == kMethodMis ? misWeight(heuristic, pdfE, pdfBrdf(SCENE_ARG brdf, wiL)) : 1.0f;
+            result += directLight(SCENE_ARG s, m, wo, envCount, shadows, wi, wiL, pdfE, weight);
         }
     }
     if (method == kMethodRis && wo.z > 0.0f) {
@@ -126,62 +131,38 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
     }
 #if SRBF_PRODUCTS
     if (method == kMethodSrbf) {
-        float srbfEnvShare = uintBitsToFloat(pc.options3.z);
-        // Technique A: the product lobes (with an env share); technique B: BRDF sampling
-        // (which keeps a cosine share); one sample each, combined by MIS (eq. 15).
+        // The products technique and BRDF sampling (the table's, with its cosine share), one
+        // sample each, combined by MIS (eq. 15).
         if (productsMaterial != s.material) {
             // Only BRDF lobes sharper than the env's own structure make products worth sampling
-            // (RenderPush.options3.w); otherwise the set stays empty and A is env sampling.
+            // (RenderPush.options3.w); otherwise the set stays empty and the technique is env sampling.
             bool sharp = brdfBinMaxSharpness(SCENE_ARG m, wo, pc.options2.y) >= uintBitsToFloat(pc.options3.w);
             products = buildProductsCulled(SCENE_ARG m, s.ns, wo, pc.options2.y, sharp ? pc.options2.z : 0u,
                                            (pc.options2.w & kFlagEnvLobesSorted) != 0u);
             productsMaterial = s.material;
         }
-        // Technique A draws from the product lobes, or (share srbfEnvShare, or always when no
-        // product survives) from the env maps' texel distribution; its pdf is the mixture's.
-        float envShare = products.count > 0u ? srbfEnvShare : 1.0f;
+        float envShare = uintBitsToFloat(pc.options3.z);
         vec3 wi;
-        bool sampled = true;
-        bool fromEnv = sample3D(stream, kDimProductChoice).x < envShare;
-        if (fromEnv) {
-            sampled = sampleEnvDirection(SCENE_ARG envCount, false, uEnv, wi);
-        } else {
-            wi = sampleProducts(products, sample3D(stream, kDimProductLobe));
-        }
-        // One pdfEnv for both (sampleEnv would evaluate it once more); an env sample where it
-        // is 0 is dropped, as sampleEnv drops it.
-        float pdfEnvA = pdfEnv(SCENE_ARG envCount, false, wi);
-        if (fromEnv && !(pdfEnvA > 0.0f)) sampled = false;
-        float pdfA = sampled ? envShare * pdfEnvA + (1.0f - envShare) * pdfProducts(products, wi) : 0.0f;
-        if (pdfA > 0.0f) {
+        float pdfA;
+        if (sampleSrbfProducts(SCENE_ARG products, envShare, envCount, sample3D(stream, kDimProductChoice).x, uEnv,
+                               sample3D(stream, kDimProductLobe), wi, pdfA)) {
             vec3 wiL = frameToLocal(s.ns, wi);
-            vec3 f = materialEval(SCENE_ARG m, wiL, wo);
-            if (wiL.z > 0.0f && dot(wi, s.ng) > 0.0f && (f.x > 0.0f || f.y > 0.0f || f.z > 0.0f) &&
-                !occluded(SCENE_ARG s, wi)) {
-                float weight = misWeight(heuristic, pdfA, materialPdf(SCENE_ARG m, wiL, wo));
-                result += weight * f * wiL.z * envRadiance(SCENE_ARG envCount, wi) / pdfA;
-            }
+            result += directLight(SCENE_ARG s, m, wo, envCount, true, wi, wiL, pdfA,
+                                  misWeight(heuristic, pdfA, pdfBrdf(SCENE_ARG brdf, wiL)));
         }
-        vec3 wbL = materialSample(SCENE_ARG m, wo, sample3D(stream, kDimBrdf));
+        vec3 wbL = sampleBrdf(SCENE_ARG brdf, sample3D(stream, kDimBrdf));
         vec3 wb = frameToWorld(s.ns, wbL);
-        float pdfB = materialPdf(SCENE_ARG m, wbL, wo);
-        if (pdfB > 0.0f && dot(wb, s.ng) > 0.0f && !occluded(SCENE_ARG s, wb)) {
-            float envShareB = products.count > 0u ? srbfEnvShare : 1.0f;
-            float pdfAB = envShareB * pdfEnv(SCENE_ARG envCount, false, wb) + (1.0f - envShareB) * pdfProducts(products, wb);
-            float weight = misWeight(heuristic, pdfB, pdfAB);
-            result += weight * materialEval(SCENE_ARG m, wbL, wo) * wbL.z * envRadiance(SCENE_ARG envCount, wb) / pdfB;
-        }
+        float pdfB = pdfBrdf(SCENE_ARG brdf, wbL);
+        result += directLight(SCENE_ARG s, m, wo, envCount, true, wb, wbL, pdfB,
+                              misWeight(heuristic, pdfB, pdfSrbfProducts(SCENE_ARG products, envShare, envCount, wb)));
     }
 #endif
     if (method == kMethodBrdf || method == kMethodMis) {
-        vec3 wiL = risBrdfSample(SCENE_ARG brdfTechnique, sample3D(stream, kDimBrdf));
+        vec3 wiL = sampleBrdf(SCENE_ARG brdf, sample3D(stream, kDimBrdf));
         vec3 wi = frameToWorld(s.ns, wiL);
-        float pdfB = risBrdfPdf(SCENE_ARG brdfTechnique, wiL);
-        // (The lobes can sample below the horizon, where the table's pdf is 0.)
-        if (wo.z > 0.0f && wiL.z > 0.0f && pdfB > 0.0f && dot(wi, s.ng) > 0.0f && (!shadows || !occluded(SCENE_ARG s, wi))) {
-            float weight = method == kMethodMis ? misWeight(heuristic, pdfB, pdfEnv(SCENE_ARG envCount, compensated, wi)) : 1.0f;
-            result += weight * materialEval(SCENE_ARG m, wiL, wo) * wiL.z * envRadiance(SCENE_ARG envCount, wi) / pdfB;
-        }
+        float pdfB = pdfBrdf(SCENE_ARG brdf, wiL);
+        float weight = method == kMethodMis ? misWeight(heuristic, pdfB, pdfEnv(SCENE_ARG envCount, compensated, wi)) : 1.0f;
+        result += directLight(SCENE_ARG s, m, wo, envCount, shadows, wi, wiL, pdfB, weight);
     }
     bool finite = !(any(isnan(result)) || any(isinf(result)));
     return finite ? vec4(result, 0.0f) : vec4(0.0f, 0.0f, 0.0f, 1.0f);

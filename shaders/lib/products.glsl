@@ -2,6 +2,7 @@
 // lobes at a shading point, the strongest kept, sampled through the CDF of their integrals.
 #ifndef SRBF_PRODUCTS_GLSL
 #define SRBF_PRODUCTS_GLSL
+#include "env.glsl"
 #include "frame.glsl"
 #include "scene.glsl"
 #include "sg.glsl"
@@ -178,6 +179,35 @@ SRBF_FN vec3 sampleProducts(ProductSet ps, vec3 u) {
         }
     }
     return sgSampleExpm1(vec3(ps.lobe[chosen]), ps.lobe[chosen].w, ps.expm1Neg2L[chosen], vec2(u.y, u.z));
+}
+
+// The products technique (technique A of the paper's eq. 15): the kept product lobes, mixed
+// with share envShare of env-texel sampling (the full distributions), all of it when no
+// product survives. sampleSrbfProducts draws from u.x (lobes or env), uEnv (the env draw) and
+// uLobe (the lobe and the direction in it), and returns its pdf as pdfSrbfProducts does;
+// false (pdf 0) where an env draw fails or lands where pdfEnv is 0, as sampleEnv does.
+SRBF_FN float srbfProductsEnvShare(ProductSet ps, float envShare) { return ps.count > 0u ? envShare : 1.0f; }
+
+SRBF_FN float pdfSrbfProducts(SCENE_PARAM ProductSet ps, float envShare, uint envCount, vec3 w) {
+    float share = srbfProductsEnvShare(ps, envShare);
+    return share * pdfEnv(SCENE_ARG envCount, false, w) + (1.0f - share) * pdfProducts(ps, w);
+}
+
+SRBF_FN bool sampleSrbfProducts(SCENE_PARAM ProductSet ps, float envShare, uint envCount, float uChoice, vec3 uEnv,
+                                vec3 uLobe, OUT(vec3) wi, OUT(float) pdf) {
+    float share = srbfProductsEnvShare(ps, envShare);
+    bool fromEnv = uChoice < share;
+    bool sampled = true;
+    if (fromEnv) {
+        sampled = sampleEnvDirection(SCENE_ARG envCount, false, uEnv, wi);
+    } else {
+        wi = sampleProducts(ps, uLobe);
+    }
+    // One pdfEnv for the mixture and the env draw's check.
+    float pdfE = pdfEnv(SCENE_ARG envCount, false, wi);
+    if (fromEnv && !(pdfE > 0.0f)) sampled = false;
+    pdf = sampled ? share * pdfE + (1.0f - share) * pdfProducts(ps, wi) : 0.0f;
+    return sampled;
 }
 
 SRBF_END

@@ -81,7 +81,7 @@ const float kSrbfMinBrdfSharpness = 20.0f;
 // RenderPush.options2.w bits.
 const uint kFlagEnvLobesSorted = 1u;    // env lobes in decreasing sgLogIntegralBound (buildProductsCulled)
 const uint kFlagMisCompensation = 2u;   // mis, brdf-srbf: env sampling from the MIS-compensated distributions
-const uint kFlagNoShadows = 4u;         // env, brdf, mis: no shadow rays (the unshadowed image, for the benchmark)
+const uint kFlagNoShadows = 4u;         // cosine, env, brdf, mis: no shadow rays (the unshadowed image, for the benchmark)
 const uint kFlagBroadToMis = 8u;        // ris: mis where the BRDF is broad (renderSample; srbf's ris technique)
 const uint kFlagResumePass = 16u;       // the pass's samples resume at each pixel's progress (render_body.glsl)
 const uint kSamplerShift = 8u;          // RenderPush.options2.w >> kSamplerShift & 0xff: kSampler* (rng.glsl)

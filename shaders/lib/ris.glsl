@@ -3,103 +3,32 @@
 #ifndef SRBF_RIS_GLSL
 #define SRBF_RIS_GLSL
 #include "env.glsl"
-#include "material.glsl"
-#include "products.glsl"
+#include "brdf_technique.glsl"
 #include "rng.glsl"
 #include "scene.glsl"
 #include "sg.glsl"
 
 SRBF_BEGIN
 
-// What a shading point's RIS needs to know of its material.
+// What a shading point's RIS needs: its BRDF technique (the BRDF half of the candidates) and
+// its target.
 struct RisShading {
     SurfacePoint s;
-    MaterialGpu m;
-    vec3 wo;           // local frame
-    MaterialSampling ms;
+    BrdfShading b;
     uint envCompensated;  // of the K/2 env candidates, how many come from the compensated distributions
-    uint target;       // kRisTarget*
-    uint proposal;     // kRisProposal*: the BRDF half of the candidates
-    uint lobeFirst;    // SRBF target or proposal: first lobe of the theta_o bin of wo, lobe count
-    uint lobeCount;
-    float lobeAlbedo;  // SRBF target or proposal: the bin's lobes integrated over the sphere (luminance)
+    uint target;          // kRisTarget*
 };
 
 SRBF_FN RisShading risShading(SCENE_PARAM SurfacePoint s, MaterialGpu m, vec3 wo, uint target, uint proposal,
                               uint envLobes, uint envCompensated) {
     RisShading r;
-    r.envCompensated = envCompensated;
-    r.proposal = proposal;
     r.s = s;
-    r.m = m;
-    r.wo = wo;
-    r.ms = materialSampling(m, wo);
+    r.envCompensated = envCompensated;
     r.target = target;
-    r.lobeFirst = 0u;
-    r.lobeCount = 0u;
-    r.lobeAlbedo = 0.0f;
-    // A Lambert's table target (L x cos) is already the exact unshadowed product, and its
-    // cosine sampling the exact BRDF density: no lobes for it.
-    bool lobes = m.kind.x != kMaterialLambert && m.srbf.y != 0u;
-    if (!lobes) {
-        if (target == kRisTargetSrbf) r.target = kRisTargetTable;
-        r.proposal = kRisProposalTable;
-    }
-    if (lobes && (r.target == kRisTargetSrbf || r.proposal == kRisProposalSrbf)) {
-        r.lobeFirst = envLobes + m.srbf.x + brdfLobeBin(m.srbf.y, wo) * m.srbf.z;
-        r.lobeCount = m.srbf.z;
-        for (uint k = 0u; k < r.lobeCount; ++k) {
-            SgLobeGpu b = SCENE_LOBE(r.lobeFirst + k);
-            if (b.rgbLogLum.w >= -1.0e29f) r.lobeAlbedo += exp(b.rgbLogLum.w) * sgIntegral(b.axisSharpness.w);
-        }
-    }
+    // A Lambert's table target (L x cos) is already the exact unshadowed product: no lobes.
+    if (target == kRisTargetSrbf && !(m.kind.x != kMaterialLambert && m.srbf.y != 0u)) r.target = kRisTargetTable;
+    r.b = brdfShading(SCENE_ARG m, wo, proposal, r.target == kRisTargetSrbf, envLobes);
     return r;
-}
-
-// The fitted rho cos lobes of the shading point's bin at wiL (local frame), as luminance.
-SRBF_FN float risLobes(SCENE_PARAM RisShading r, vec3 wiL) {
-    vec3 wr = rotateZ(wiL, -r.ms.phiO);  // into the bin's frame, where phi_o = 0
-    float sum = 0.0f;
-    for (uint k = 0u; k < r.lobeCount; ++k) {
-        SgLobeGpu b = SCENE_LOBE(r.lobeFirst + k);
-        sum += exp(b.rgbLogLum.w + b.axisSharpness.w * (dot(wr, vec3(b.axisSharpness)) - 1.0f));
-    }
-    return sum;
-}
-
-// The SRBF BRDF proposal: the bin's lobes as a mixture (each chosen in proportion to its
-// integral over the sphere, then sampled exactly), with a kBrdfDefensive cosine share; samples
-// below the horizon have no target and are dropped. Returns wi in the local frame.
-SRBF_FN vec3 risLobeSample(SCENE_PARAM RisShading r, vec3 u) {
-    if (u.x < kBrdfDefensive || !(r.lobeAlbedo > 0.0f)) return sampleCosineHemisphere(vec2(u.y, u.z));
-    float pick = (u.x - kBrdfDefensive) / (1.0f - kBrdfDefensive) * r.lobeAlbedo;
-    SgLobeGpu chosen = SCENE_LOBE(r.lobeFirst);
-    float cdf = 0.0f;
-    for (uint k = 0u; k < r.lobeCount; ++k) {
-        SgLobeGpu b = SCENE_LOBE(r.lobeFirst + k);
-        if (b.rgbLogLum.w < -1.0e29f) continue;
-        chosen = b;
-        cdf += exp(b.rgbLogLum.w) * sgIntegral(b.axisSharpness.w);
-        if (pick < cdf) break;
-    }
-    return rotateZ(sgSample(vec3(chosen.axisSharpness), chosen.axisSharpness.w, vec2(u.y, u.z)), r.ms.phiO);
-}
-
-// risLobeSample's solid-angle pdf, given risLobes(wiL) and the cosine pdf at wiL.
-SRBF_FN float risLobePdf(RisShading r, float lobes, float pdfCos) {
-    if (!(r.lobeAlbedo > 0.0f)) return pdfCos;
-    return (1.0f - kBrdfDefensive) * lobes / r.lobeAlbedo + kBrdfDefensive * pdfCos;
-}
-
-// The solid-angle pdf of the shading point's BRDF proposal at wiL (local frame).
-SRBF_FN float risBrdfPdf(SCENE_PARAM RisShading r, vec3 wiL) {
-    if (r.proposal == kRisProposalSrbf) return risLobePdf(r, risLobes(SCENE_ARG r, wiL), pdfCosineHemisphere(wiL.z));
-    return materialPdfAt(SCENE_ARG r.m, r.ms, wiL);
-}
-
-// A direction from the shading point's BRDF proposal (local frame).
-SRBF_FN vec3 risBrdfSample(SCENE_PARAM RisShading r, vec3 u) {
-    return r.proposal == kRisProposalSrbf ? risLobeSample(SCENE_ARG r, u) : materialSampleAt(SCENE_ARG r.m, r.ms, u);
 }
 
 // The reservoir of kMethodRis: two candidates kept independently (with replacement), their
@@ -137,24 +66,24 @@ SRBF_FN void risOffer(SCENE_PARAM RisShading r, vec3 counts, vec3 wi, vec3 L, ve
     vec2 partsB;
     float lobes = 0.0f;
     float pdfB;
-    if (r.proposal == kRisProposalSrbf) {
-        lobes = risLobes(SCENE_ARG r, wiL);
+    if (r.b.proposal == kRisProposalSrbf) {
+        lobes = brdfLobes(SCENE_ARG r.b, wiL);
         partsB = vec2(0.0f, pdfCosineHemisphere(wiL.z));
-        pdfB = risLobePdf(r, lobes, partsB.y);
+        pdfB = pdfBrdfLobes(r.b, lobes, partsB.y);
     } else {
-        partsB = materialPdfParts(SCENE_ARG r.m, r.ms, wiL);
-        pdfB = materialPdfMix(r.m, partsB);
-        if (r.target == kRisTargetSrbf) lobes = risLobes(SCENE_ARG r, wiL);
+        partsB = materialPdfParts(SCENE_ARG r.b.m, r.b.ms, wiL);
+        pdfB = materialPdfMix(r.b.m, partsB);
+        if (r.target == kRisTargetSrbf) lobes = brdfLobes(SCENE_ARG r.b, wiL);
     }
     float source = counts.x * pdfE.x + counts.y * pdfE.y + counts.z * pdfB;
     if (!(source > 0.0f)) return;
     vec3 value = L;
     float t;
     if (r.target == kRisTargetTrue) {
-        value = materialEval(SCENE_ARG r.m, wiL, r.wo) * wiL.z * L;
+        value = materialEval(SCENE_ARG r.b.m, wiL, r.b.wo) * wiL.z * L;
         t = luminance(value);
     } else if (r.target == kRisTargetSrbf) {
-        t = luminance(L) * (lobes + kRisDefensive * r.lobeAlbedo * partsB.y);
+        t = luminance(L) * (lobes + kRisDefensive * r.b.lobeAlbedo * partsB.y);
     } else {
         // The table's rho cos alone: its cosine share keeps sampling safe but, as a target,
         // would rank a sun far from the BRDF's peak far above its true weight.
@@ -181,7 +110,7 @@ SRBF_FN vec3 risContribution(SCENE_PARAM RisShading r, vec3 wi, vec3 value, floa
     if (occluded(SCENE_ARG r.s, wi)) return vec3(0.0f);
     if (r.target != kRisTargetTrue) {
         vec3 wiL = frameToLocal(r.s.ns, wi);
-        value *= materialEval(SCENE_ARG r.m, wiL, r.wo) * wiL.z;
+        value *= materialEval(SCENE_ARG r.b.m, wiL, r.b.wo) * wiL.z;
     }
     return value * (weightSum / target);
 }
@@ -211,7 +140,7 @@ SRBF_FN vec3 risSample(SCENE_PARAM RisShading r, uint envCount, uint candidates,
         vec2 pdfE;
         if (sampleEnvRadiance(SCENE_ARG envCount, j < compensated, a, wE, L, pdfE))
             risOffer(SCENE_ARG r, counts, wE, L, pdfE, res);
-        vec3 wB = frameToWorld(r.s.ns, risBrdfSample(SCENE_ARG r, b));
+        vec3 wB = frameToWorld(r.s.ns, sampleBrdf(SCENE_ARG r.b, b));
         L = envRadiancePdfs(SCENE_ARG envCount, wB, pdfE);
         risOffer(SCENE_ARG r, counts, wB, L, pdfE, res);
     }
