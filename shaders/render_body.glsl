@@ -36,24 +36,24 @@ layout(local_size_x = 8, local_size_y = 8) in;
 layout(push_constant) uniform Push { RenderPush pc; };
 
 void main() {
-    // The invocation's place in the region rendered (RenderPush.up.w, .forward.w), which indexes
+    // The invocation's place in the region rendered (RenderPush.regionOrigin, .regionSize), which indexes
     // the accumulation; the pixel's place in the image keys its samples.
-    uint origin = floatBitsToUint(pc.up.w), size = floatBitsToUint(pc.forward.w);
+    uint origin = pc.regionOrigin, size = pc.regionSize;
     uvec2 local = gl_GlobalInvocationID.xy;
     if (local.x >= (size & 0xffffu) || local.y >= (size >> 16u)) return;
     uvec2 pixel = local + uvec2(origin & 0xffffu, origin >> 16u);
     uint i = local.y * (size & 0xffffu) + local.x;
-    uint first = (pc.options2.w & kFlagResumePass) != 0u ? done[i] : 0u;
-    if (first >= pc.image.w) return;
+    uint first = (pc.flags & kFlagResumePass) != 0u ? done[i] : 0u;
+    if (first >= pc.samples) return;
     uint last;
     vec4 sum = renderPixelPass(pc, pixel, first, last);
     done[i] = last;
-    if (last < pc.image.w) {
+    if (last < pc.samples) {
         atomicAdd(incomplete, 1u);
         if (last == first) atomicAdd(stuck, 1u);
     }
-    if (pc.options.y != kAovNone) {
-        if (last == pc.image.w) accum[i] = sum / float(pc.image.w);
+    if (pc.aov != kAovNone) {
+        if (last == pc.samples) accum[i] = sum / float(pc.samples);
     } else {
         accum[i] += sum;
     }

@@ -169,7 +169,7 @@ struct Run {
 
 // The work one sample of a method does at a shading point, by construction of its code (at
 // most: samples below the horizon or of zero value skip their shadow ray). `kernelMethod` is
-// the method the kernel runs (makeRenderPush's options.x): srbf's ris technique runs as mis
+// the method the kernel runs (makeRenderPush's method): srbf's ris technique runs as mis
 // where every point of the scene is broad.
 std::string workPerSample(const render::RenderOptions& o, std::uint32_t kernelMethod, int brdfLobes) {
     char text[256];
@@ -307,7 +307,7 @@ void addBenchMethods(CLI::App& app) {
         cam.width = std::max(8, int(std::lround(cam.width * args->scale)));
         cam.height = std::max(8, int(std::lround(cam.height * args->scale)));
         render::Renderer renderer(context, prepared);
-        auto kernelMethod = [&](const render::RenderOptions& o) { return render::makeRenderPush(prepared, o, 0, 1).options.x; };
+        auto kernelMethod = [&](const render::RenderOptions& o) { return render::makeRenderPush(prepared, o, 0, 1).method; };
         std::printf("machine: %s, %u hardware threads, load average %s; Vulkan device %s (%s)\n",
                     bench::cpuModel().c_str(), std::thread::hardware_concurrency(), bench::loadAverage().c_str(),
                     context.info().name.c_str(), context.info().driver.c_str());

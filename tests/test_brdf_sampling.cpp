@@ -30,8 +30,11 @@ MeasuredMaterial load(const char* name) {
     MeasuredMaterial m;
     m.table = io::loadCornell(std::filesystem::path(SRBF_SCENES) / "brdf" / name);
     const std::uint32_t length = render::appendBrdfSamplingDistributions(m.table, m.dist);
-    m.gpu.kind = uvec4(kMaterialMeasured, 0u, length, 0u);
-    m.gpu.table = uvec4(m.table.nThetaH, m.table.nThetaD, m.table.nPhiD, 0u);
+    m.gpu.kind = kMaterialMeasured;
+    m.gpu.distLength = length;
+    m.gpu.nThetaH = m.table.nThetaH;
+    m.gpu.nThetaD = m.table.nThetaD;
+    m.gpu.nPhiD = m.table.nPhiD;
     m.view.dist = m.dist.data();
     m.view.brdfTexels = std::span<const float>(m.table.rgb);
     return m;
@@ -183,7 +186,8 @@ TEST(ProductSampling, MixtureOfKeptProductsFollowsItsPdf) {
     SceneView view{};
     view.lobes = lobes.data();
     MaterialGpu m{};
-    m.srbf = uvec4(0u, bins, perBin, 0u);
+    m.lobeBins = bins;
+    m.lobesPerBin = perBin;
     const vec3 ns = normalize(vec3(0.2f, 0.9f, 0.1f));
     const vec3 wo = normalize(vec3(0.3f, -0.2f, 0.9f));
     const ProductSet ps = buildProducts(view, m, ns, wo, envLobes, 8u);
@@ -247,8 +251,9 @@ TEST(BrdfTechnique, FittedLobesFollowTheirPdf) {
     SceneView view{};
     view.lobes = lobes.data();
     MaterialGpu m{};
-    m.kind = uvec4(kMaterialMeasured, 0u, 0u, 0u);
-    m.srbf = uvec4(0u, 1u, std::uint32_t(lobes.size()), 0u);
+    m.kind = kMaterialMeasured;
+    m.lobeBins = 1u;
+    m.lobesPerBin = std::uint32_t(lobes.size());
     const vec3 wo = normalize(vec3(0.5f, 0.6f, 0.6f));
     const BrdfShading r = brdfShading(view, m, wo, kRisProposalSrbf, false, 0u);
     ASSERT_EQ(r.proposal, kRisProposalSrbf);
@@ -331,13 +336,22 @@ struct TwoMaps {
             maps[m].toMap1 = vec4(toMap[0][1], toMap[1][1], toMap[2][1], 0);
             maps[m].toMap2 = vec4(toMap[0][2], toMap[1][2], toMap[2][2], 0);
         }
-        maps[0].extent = uvec4(0u, 32u, 16u, 0u);
-        maps[1].extent = uvec4(32u * 16u, 64u, 32u, offset1);
-        maps[0].sampling = uvec4(compensated0, 0u, 0u, 0u);
-        maps[1].sampling = uvec4(compensated1, 0u, 0u, 0u);
+        maps[0].width = 32u;
+        maps[0].height = 16u;
+        maps[1].firstTexel = 32u * 16u;
+        maps[1].width = 64u;
+        maps[1].height = 32u;
+        maps[1].distOffset = offset1;
+        maps[0].compensatedDistOffset = compensated0;
+        maps[1].compensatedDistOffset = compensated1;
         q0 = float(p0 / (p0 + p1));
-        maps[0].scale = vec4(1.0f, q0, 0.0f, q0);
-        maps[1].scale = vec4(1.0f, 1.0f - q0, q0, 1.0f);
+        maps[0].radianceScale = maps[1].radianceScale = 1.0f;
+        maps[0].choiceProbability = q0;
+        maps[0].choiceLo = 0.0f;
+        maps[0].choiceHi = q0;
+        maps[1].choiceProbability = 1.0f - q0;
+        maps[1].choiceLo = q0;
+        maps[1].choiceHi = 1.0f;
     }
     void into(SceneView& view) const {
         view.envTexels = texels.data();
@@ -396,7 +410,8 @@ TEST(ProductSampling, TechniqueWithItsEnvShareFollowsItsPdf) {
     env.into(view);
     view.lobes = lobes.data();
     MaterialGpu m{};
-    m.srbf = uvec4(0u, bins, perBin, 0u);
+    m.lobeBins = bins;
+    m.lobesPerBin = perBin;
     const ProductSet kept = buildProducts(view, m, normalize(vec3(0.1f, 0.3f, 0.9f)), normalize(vec3(0.4f, 0.1f, 0.8f)),
                                           envLobes, 6u);
     ASSERT_EQ(kept.count, 6u);

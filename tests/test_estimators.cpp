@@ -389,10 +389,10 @@ TEST(ProductCulling, KeepsWhatFormingEveryProductKeeps) {
             // Every product, in the kernel's float arithmetic; ranked by log-integral, ties in
             // the order formed.
             const MaterialGpu& m = p.materials[0];
-            const std::uint32_t bin = brdfLobeBin(m.srbf.y, wo);
+            const std::uint32_t bin = brdfLobeBin(m.lobeBins, wo);
             std::vector<std::pair<float, vec4>> all;
-            for (std::uint32_t k = 0; k < m.srbf.z; ++k) {
-                const SgLobeGpu b = p.lobes[envCount + m.srbf.x + bin * m.srbf.z + k];
+            for (std::uint32_t k = 0; k < m.lobesPerBin; ++k) {
+                const SgLobeGpu b = p.lobes[envCount + m.firstLobe + bin * m.lobesPerBin + k];
                 if (b.rgbLogLum.w < -1.0e29f) continue;
                 const SgLog gb{normalize(frameToWorld(ns, rotateZ(vec3(b.axisSharpness), atan(wo.y, wo.x)))),
                                b.axisSharpness.w, b.rgbLogLum.w};

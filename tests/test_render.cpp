@@ -303,10 +303,12 @@ TEST(PreparedScene, MaterialsNamingOneFileShareItsTable) {
     const io::BrdfTable table = io::loadCornell(garnet);
     EXPECT_EQ(p.brdfTexels.size(), table.rgb.size());
     for (int i = 2; i <= 12; ++i) {
-        EXPECT_EQ(p.materials[i].table, p.materials[1].table);
         EXPECT_EQ(p.materials[i].kind, p.materials[1].kind);
+        EXPECT_EQ(p.materials[i].firstTexel, p.materials[1].firstTexel);
+        EXPECT_EQ(p.materials[i].distOffset, p.materials[1].distOffset);
+        EXPECT_EQ(p.materials[i].distLength, p.materials[1].distLength);
     }
-    EXPECT_EQ(p.materials[0].kind.x, kMaterialLambert);
+    EXPECT_EQ(p.materials[0].kind, kMaterialLambert);
     EXPECT_EQ(p.dist.size(), one.dist.size());  // one set of distributions, not twelve
 }
 

@@ -36,11 +36,11 @@ SRBF_FN BrdfShading brdfShading(SCENE_PARAM MaterialGpu m, vec3 wo, uint proposa
     b.lobeFirst = 0u;
     b.lobeCount = 0u;
     b.lobeAlbedo = 0.0f;
-    bool lobes = m.kind.x != kMaterialLambert && m.srbf.y != 0u;
+    bool lobes = m.kind != kMaterialLambert && m.lobeBins != 0u;
     if (!lobes) b.proposal = kRisProposalTable;
     if (lobes && (wantLobes || b.proposal == kRisProposalSrbf)) {
-        b.lobeFirst = envLobes + m.srbf.x + brdfLobeBin(m.srbf.y, wo) * m.srbf.z;
-        b.lobeCount = m.srbf.z;
+        b.lobeFirst = envLobes + m.firstLobe + brdfLobeBin(m.lobeBins, wo) * m.lobesPerBin;
+        b.lobeCount = m.lobesPerBin;
         for (uint k = 0u; k < b.lobeCount; ++k) {
             SgLobeGpu l = SCENE_LOBE(b.lobeFirst + k);
             if (l.rgbLogLum.w >= -1.0e29f) b.lobeAlbedo += exp(l.rgbLogLum.w) * sgIntegral(l.axisSharpness.w);

@@ -19,7 +19,7 @@ SRBF_FN vec3 envFromMap(EnvMapGpu e, vec3 d) {
 
 // The texel (x, y) of map e at lat-long position uv.
 SRBF_FN uvec2 envCell(EnvMapGpu e, vec2 uv) {
-    return uvec2(min(uint(uv.x * float(e.extent.y)), e.extent.y - 1u), min(uint(uv.y * float(e.extent.z)), e.extent.z - 1u));
+    return uvec2(min(uint(uv.x * float(e.width)), e.width - 1u), min(uint(uv.y * float(e.height)), e.height - 1u));
 }
 
 // Radiance arriving from direction w (unit, world space): the sum of every map, each looked
@@ -30,7 +30,7 @@ SRBF_FN vec3 envRadiance(SCENE_PARAM uint count, vec3 w) {
         EnvMapGpu e = SCENE_ENVMAP(m);
         vec2 uv = directionToLatlong(envToMap(e, w));
         uvec2 c = envCell(e, uv);
-        radiance += e.scale.x * vec3(SCENE_ENV_TEXEL(e.extent.x + c.y * e.extent.y + c.x));
+        radiance += e.radianceScale * vec3(SCENE_ENV_TEXEL(e.firstTexel + c.y * e.width + c.x));
     }
     return radiance;
 }
@@ -38,7 +38,7 @@ SRBF_FN vec3 envRadiance(SCENE_PARAM uint count, vec3 w) {
 // The offset of a map's sampling distribution: proportional to luminance x solid angle, or
 // (compensated, for MIS with BRDF sampling; Karlik et al. 2019, as pbrt-v4) to
 // max(0, luminance - its mean) x solid angle, which leaves the dim texels to the BRDF samples.
-SRBF_FN uint envDistOffset(EnvMapGpu e, bool compensated) { return compensated ? e.sampling.x : e.extent.w; }
+SRBF_FN uint envDistOffset(EnvMapGpu e, bool compensated) { return compensated ? e.compensatedDistOffset : e.distOffset; }
 
 // Solid-angle pdf of sampleEnv for direction w: the mixture over maps of
 // P(map) * p_map(u, v) / (2 pi^2 sin theta), theta that of w in the map's frame.
@@ -46,14 +46,14 @@ SRBF_FN float pdfEnv(SCENE_PARAM uint count, bool compensated, vec3 w) {
     float pdf = 0.0f;
     for (uint m = 0u; m < count; ++m) {
         EnvMapGpu e = SCENE_ENVMAP(m);
-        if (e.scale.y <= 0.0f) continue;
+        if (e.choiceProbability <= 0.0f) continue;
         vec3 d = envToMap(e, w);
         float sinTheta = sqrt(d.x * d.x + d.z * d.z);
         if (sinTheta <= 0.0f) continue;
         vec2 uv = directionToLatlong(d);
         uvec2 c = envCell(e, uv);
-        float pdfUv = distPdfCell(SCENE_DIST envDistOffset(e, compensated), e.extent.y, e.extent.z, c.x, c.y);
-        pdf += e.scale.y * latlongPdfToSolidAngle(pdfUv, sinTheta);
+        float pdfUv = distPdfCell(SCENE_DIST envDistOffset(e, compensated), e.width, e.height, c.x, c.y);
+        pdf += e.choiceProbability * latlongPdfToSolidAngle(pdfUv, sinTheta);
     }
     return pdf;
 }
@@ -68,12 +68,12 @@ SRBF_FN vec3 envRadiancePdfs(SCENE_PARAM uint count, vec3 w, OUT(vec2) pdfs) {
         vec3 d = envToMap(e, w);
         vec2 uv = directionToLatlong(d);
         uvec2 c = envCell(e, uv);
-        radiance += e.scale.x * vec3(SCENE_ENV_TEXEL(e.extent.x + c.y * e.extent.y + c.x));
+        radiance += e.radianceScale * vec3(SCENE_ENV_TEXEL(e.firstTexel + c.y * e.width + c.x));
         float sinTheta = sqrt(d.x * d.x + d.z * d.z);
-        if (e.scale.y > 0.0f && sinTheta > 0.0f) {
-            vec2 pdfUv = vec2(distPdfCell(SCENE_DIST e.extent.w, e.extent.y, e.extent.z, c.x, c.y),
-                              distPdfCell(SCENE_DIST e.sampling.x, e.extent.y, e.extent.z, c.x, c.y));
-            pdfs += e.scale.y * vec2(latlongPdfToSolidAngle(pdfUv.x, sinTheta), latlongPdfToSolidAngle(pdfUv.y, sinTheta));
+        if (e.choiceProbability > 0.0f && sinTheta > 0.0f) {
+            vec2 pdfUv = vec2(distPdfCell(SCENE_DIST e.distOffset, e.width, e.height, c.x, c.y),
+                              distPdfCell(SCENE_DIST e.compensatedDistOffset, e.width, e.height, c.x, c.y));
+            pdfs += e.choiceProbability * vec2(latlongPdfToSolidAngle(pdfUv.x, sinTheta), latlongPdfToSolidAngle(pdfUv.y, sinTheta));
         }
     }
     return radiance;
@@ -85,9 +85,9 @@ SRBF_FN bool sampleEnvDirection(SCENE_PARAM uint count, bool compensated, vec3 u
     wi = vec3(0.0f, 1.0f, 0.0f);
     for (uint m = 0u; m < count; ++m) {
         EnvMapGpu e = SCENE_ENVMAP(m);
-        if (u.x >= e.scale.z && u.x < e.scale.w) {
+        if (u.x >= e.choiceLo && u.x < e.choiceHi) {
             float pdfUv;
-            vec2 uv = distSample(SCENE_DIST envDistOffset(e, compensated), e.extent.y, e.extent.z, vec2(u.y, u.z), pdfUv);
+            vec2 uv = distSample(SCENE_DIST envDistOffset(e, compensated), e.width, e.height, vec2(u.y, u.z), pdfUv);
             wi = envFromMap(e, latlongToDirection(uv));
             return true;
         }
@@ -110,17 +110,17 @@ SRBF_FN bool sampleEnvRadiance(SCENE_PARAM uint count, bool compensated, vec3 u,
     wi = vec3(0.0f, 1.0f, 0.0f);
     L = vec3(0.0f);
     pdfs = vec2(0.0f);
-    if (!(e.scale.y > 0.0f)) return false;
+    if (!(e.choiceProbability > 0.0f)) return false;
     float pdfUv;
-    vec2 uv = distSample(SCENE_DIST envDistOffset(e, compensated), e.extent.y, e.extent.z, vec2(u.y, u.z), pdfUv);
+    vec2 uv = distSample(SCENE_DIST envDistOffset(e, compensated), e.width, e.height, vec2(u.y, u.z), pdfUv);
     wi = envFromMap(e, latlongToDirection(uv));
     uvec2 c = envCell(e, uv);
-    L = e.scale.x * vec3(SCENE_ENV_TEXEL(e.extent.x + c.y * e.extent.y + c.x));
-    float other = distPdfCell(SCENE_DIST envDistOffset(e, !compensated), e.extent.y, e.extent.z, c.x, c.y);
+    L = e.radianceScale * vec3(SCENE_ENV_TEXEL(e.firstTexel + c.y * e.width + c.x));
+    float other = distPdfCell(SCENE_DIST envDistOffset(e, !compensated), e.width, e.height, c.x, c.y);
     float sinTheta = sin(kPi * uv.y);
     if (sinTheta > 0.0f) {
         vec2 pdfsUv = compensated ? vec2(other, pdfUv) : vec2(pdfUv, other);
-        pdfs = e.scale.y * vec2(latlongPdfToSolidAngle(pdfsUv.x, sinTheta), latlongPdfToSolidAngle(pdfsUv.y, sinTheta));
+        pdfs = e.choiceProbability * vec2(latlongPdfToSolidAngle(pdfsUv.x, sinTheta), latlongPdfToSolidAngle(pdfsUv.y, sinTheta));
     }
     return true;
 }

@@ -61,14 +61,14 @@ SRBF_FN vec3 directLight(SCENE_PARAM SurfacePoint s, MaterialGpu m, vec3 wo, uin
 #define PRODUCTS_ARG
 #endif
 SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleIndex PRODUCTS_PARAM) {
-    uint pixelIndex = pixel.y * pc.image.x + pixel.x;
+    uint pixelIndex = pixel.y * pc.width + pixel.x;
 #ifdef SRBF_ONLY_METHOD
     uint aov = kAovNone;
 #else
-    uint aov = pc.options.y;
+    uint aov = pc.aov;
 #endif
-    uint envCount = pc.options.w;
-    SampleStream stream = sampleStream(pixelIndex, sampleIndex, pc.options.z, (pc.options2.w >> kSamplerShift) & 0xffu);
+    uint envCount = pc.envCount;
+    SampleStream stream = sampleStream(pixelIndex, sampleIndex, pc.seed, (pc.flags >> kSamplerShift) & 0xffu);
     vec2 pos = aov != kAovNone ? vec2(pixel) + vec2(0.5f) : vec2(pixel) + sample2D(stream, kDimCamera);
     Ray ray = cameraRay(pc, pos);
     Hit hit = traceBvh(SCENE_BVH ray, false);
@@ -87,11 +87,11 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
 #ifdef SRBF_ONLY_METHOD
     uint method = SRBF_ONLY_METHOD;
 #else
-    uint method = pc.options.x;
+    uint method = pc.method;
 #endif
-    uint heuristic = pc.options2.x;
-    bool compensated = (pc.options2.w & kFlagMisCompensation) != 0u;
-    bool shadows = (pc.options2.w & kFlagNoShadows) == 0u;
+    uint heuristic = pc.heuristic;
+    bool compensated = (pc.flags & kFlagMisCompensation) != 0u;
+    bool shadows = (pc.flags & kFlagNoShadows) == 0u;
     vec3 uEnv = sample3D(stream, kDimEnv);
     vec3 wo = frameToLocal(s.ns, -ray.dir);
     vec3 result = vec3(0.0f);
@@ -99,15 +99,15 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
     // bin's fitted lobes are all broader than the minimum sharpness, the product has little for
     // resampling to find that MIS does not (on a Lambert scene even the oracle is close to
     // compensated mis, at several times its cost; README), so the point uses mis.
-    if (method == kMethodRis && (pc.options2.w & kFlagBroadToMis) != 0u &&
-        (m.kind.x == kMaterialLambert ||
-         brdfBinMaxSharpness(SCENE_ARG m, wo, pc.options2.y) < uintBitsToFloat(pc.options3.w)))
+    if (method == kMethodRis && (pc.flags & kFlagBroadToMis) != 0u &&
+        (m.kind == kMaterialLambert ||
+         brdfBinMaxSharpness(SCENE_ARG m, wo, pc.envLobes) < pc.minBrdfSharpness))
         method = kMethodMis;
     // mis and brdf-srbf differ only in their BRDF technique: the table (a Lambert's cosine), or
     // the fitted lobes (the paper's SRBF-based BRDF importance sampling).
     bool lobeBrdf = method == kMethodBrdfSrbf;
     if (lobeBrdf) method = kMethodMis;
-    BrdfShading brdf = brdfShading(SCENE_ARG m, wo, lobeBrdf ? kRisProposalSrbf : kRisProposalTable, false, pc.options2.y);
+    BrdfShading brdf = brdfShading(SCENE_ARG m, wo, lobeBrdf ? kRisProposalSrbf : kRisProposalTable, false, pc.envLobes);
     // Each technique draws one direction, which adds f cos L V / pdf times its MIS weight (1 for
     // a technique used alone; directLight).
     if (method == kMethodCosine) {
@@ -125,9 +125,9 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
         }
     }
     if (method == kMethodRis && wo.z > 0.0f) {
-        RisShading r = risShading(SCENE_ARG s, m, wo, pc.options3.y & 0xffu, (pc.options3.y >> 8u) & 0xffu, pc.options2.y,
-                                  pc.options3.x >> 16u);
-        result = risSample(SCENE_ARG r, envCount, pc.options3.x & 0xffffu, (pc.options3.y >> 16u) + 1u, stream);
+        RisShading r = risShading(SCENE_ARG s, m, wo, pc.risSettings & 0xffu, (pc.risSettings >> 8u) & 0xffu, pc.envLobes,
+                                  pc.risCandidates >> 16u);
+        result = risSample(SCENE_ARG r, envCount, pc.risCandidates & 0xffffu, (pc.risSettings >> 16u) + 1u, stream);
     }
 #if SRBF_PRODUCTS
     if (method == kMethodSrbf) {
@@ -135,13 +135,13 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
         // sample each, combined by MIS (eq. 15).
         if (productsMaterial != s.material) {
             // Only BRDF lobes sharper than the env's own structure make products worth sampling
-            // (RenderPush.options3.w); otherwise the set stays empty and the technique is env sampling.
-            bool sharp = brdfBinMaxSharpness(SCENE_ARG m, wo, pc.options2.y) >= uintBitsToFloat(pc.options3.w);
-            products = buildProductsCulled(SCENE_ARG m, s.ns, wo, pc.options2.y, sharp ? pc.options2.z : 0u,
-                                           (pc.options2.w & kFlagEnvLobesSorted) != 0u);
+            // (RenderPush.minBrdfSharpness); otherwise the set stays empty and the technique is env sampling.
+            bool sharp = brdfBinMaxSharpness(SCENE_ARG m, wo, pc.envLobes) >= pc.minBrdfSharpness;
+            products = buildProductsCulled(SCENE_ARG m, s.ns, wo, pc.envLobes, sharp ? pc.keepProducts : 0u,
+                                           (pc.flags & kFlagEnvLobesSorted) != 0u);
             productsMaterial = s.material;
         }
-        float envShare = uintBitsToFloat(pc.options3.z);
+        float envShare = pc.envShare;
         vec3 wi;
         float pdfA;
         if (sampleSrbfProducts(SCENE_ARG products, envShare, envCount, sample3D(stream, kDimProductChoice).x, uEnv,
@@ -179,20 +179,20 @@ SRBF_FN bool loopBudgetLeft(uint two) {
     return n == two;
 }
 
-// The sum of samples pc.image.z + first .. pc.image.z + pc.image.w - 1 of one pixel, up to the
+// The sum of samples pc.firstSample + first .. pc.firstSample + pc.samples - 1 of one pixel, up to the
 // first sample that ran out of loop budget (see loopBudgetLeft): `done` is the index within the
-// pass after the last sample summed, pc.image.w when all were.
+// pass after the last sample summed, pc.samples when all were.
 SRBF_FN vec4 renderPixelPass(SCENE_PARAM RenderPush pc, uvec2 pixel, uint first, OUT(uint) done) {
 #if SRBF_PRODUCTS
     ProductSet products;
     products.count = 0u;
     uint productsMaterial = 0xffffffffu;
 #endif
-    uint two = 2u + (pc.image.w >> 31u);
+    uint two = 2u + (pc.samples >> 31u);
     vec4 sum = vec4(0.0f);
     done = first;
-    for (uint k = first; k < pc.image.w; ++k) {
-        vec4 value = renderSample(SCENE_ARG pc, pixel, pc.image.z + k PRODUCTS_ARG);
+    for (uint k = first; k < pc.samples; ++k) {
+        vec4 value = renderSample(SCENE_ARG pc, pixel, pc.firstSample + k PRODUCTS_ARG);
         if (!loopBudgetLeft(two)) break;
         sum += value;
         done = k + 1u;

@@ -14,12 +14,12 @@ SRBF_BEGIN
 // f_r(wi, wo) in 1/sr; 0 unless both are above the shading horizon.
 SRBF_FN vec3 materialEval(SCENE_PARAM MaterialGpu m, vec3 wi, vec3 wo) {
     if (wi.z <= 0.0f || wo.z <= 0.0f) return vec3(0.0f);
-    if (m.kind.x == kMaterialLambert) return vec3(m.albedo) * kInvPi;
+    if (m.kind == kMaterialLambert) return m.albedo * kInvPi;
     BrdfTableDesc t;
-    t.nThetaH = m.table.x;
-    t.nThetaD = m.table.y;
-    t.nPhiD = m.table.z;
-    t.base = m.table.w;
+    t.nThetaH = m.nThetaH;
+    t.nThetaD = m.nThetaD;
+    t.nPhiD = m.nPhiD;
+    t.base = m.firstTexel;
     return brdfTableEval(SCENE_BRDF t, wi, wo);
 }
 
@@ -39,7 +39,7 @@ struct MaterialSampling {
 SRBF_FN MaterialSampling materialSampling(MaterialGpu m, vec3 wo) {
     MaterialSampling ms;
     ms.phiO = atan(wo.y, wo.x);
-    ms.offset = m.kind.x == kMaterialLambert ? 0u : m.kind.y + brdfBin(wo) * m.kind.z;
+    ms.offset = m.kind == kMaterialLambert ? 0u : m.distOffset + brdfBin(wo) * m.distLength;
     return ms;
 }
 
@@ -49,7 +49,7 @@ SRBF_FN MaterialSampling materialSampling(MaterialGpu m, vec3 wo) {
 SRBF_FN vec2 materialPdfParts(SCENE_PARAM MaterialGpu m, MaterialSampling ms, vec3 wi) {
     if (wi.z <= 0.0f) return vec2(0.0f);
     float pdfCos = pdfCosineHemisphere(wi.z);
-    if (m.kind.x == kMaterialLambert) return vec2(pdfCos);
+    if (m.kind == kMaterialLambert) return vec2(pdfCos);
     float sinThetaI = length(vec2(wi.x, wi.y));
     if (sinThetaI <= 0.0f) return vec2(0.0f, pdfCos);
     float thetaI = atan(sinThetaI, wi.z);
@@ -64,7 +64,7 @@ SRBF_FN vec2 materialPdfParts(SCENE_PARAM MaterialGpu m, MaterialSampling ms, ve
 }
 
 SRBF_FN float materialPdfMix(MaterialGpu m, vec2 parts) {
-    return m.kind.x == kMaterialLambert ? parts.x : (1.0f - kBrdfDefensive) * parts.x + kBrdfDefensive * parts.y;
+    return m.kind == kMaterialLambert ? parts.x : (1.0f - kBrdfDefensive) * parts.x + kBrdfDefensive * parts.y;
 }
 
 SRBF_FN float materialPdfAt(SCENE_PARAM MaterialGpu m, MaterialSampling ms, vec3 wi) {
@@ -78,7 +78,7 @@ SRBF_FN float materialPdf(SCENE_PARAM MaterialGpu m, vec3 wi, vec3 wo) {
 
 // Importance-samples wi (local frame) from u in [0,1)^3.
 SRBF_FN vec3 materialSampleAt(SCENE_PARAM MaterialGpu m, MaterialSampling ms, vec3 u) {
-    if (m.kind.x == kMaterialLambert) return sampleCosineHemisphere(vec2(u.y, u.z));
+    if (m.kind == kMaterialLambert) return sampleCosineHemisphere(vec2(u.y, u.z));
     if (u.x < kBrdfDefensive) return sampleCosineHemisphere(vec2(u.y, u.z));
     float pdfUv;
     vec2 uv = distSample(SCENE_DIST ms.offset, kBrdfPhiBins, kBrdfThetaBins, vec2(u.y, u.z), pdfUv);

@@ -48,8 +48,8 @@ SRBF_FN ProductSet buildProductsCulled(SCENE_PARAM MaterialGpu m, vec3 ns, vec3 
         ps.expm1Neg2L[i] = 0.0f;
         lnI[i] = -3.0e38f;
     }
-    uint bins = m.srbf.y;
-    uint perBin = m.srbf.z;
+    uint bins = m.lobeBins;
+    uint perBin = m.lobesPerBin;
     keep = min(keep, kMaxKeptProducts);
     if (bins == 0u || perBin == 0u || envLobes == 0u || keep == 0u) return ps;
     uint bin = brdfLobeBin(bins, wo);
@@ -57,7 +57,7 @@ SRBF_FN ProductSet buildProductsCulled(SCENE_PARAM MaterialGpu m, vec3 ns, vec3 
     bool full = false;          // ps.count == keep
     float threshold = -3.0e38f;  // lnI[keep - 1] once full
     for (uint k = 0u; k < perBin; ++k) {
-        SgLobeGpu b = SCENE_LOBE(envLobes + m.srbf.x + bin * perBin + k);
+        SgLobeGpu b = SCENE_LOBE(envLobes + m.firstLobe + bin * perBin + k);
         if (b.rgbLogLum.w < -1.0e29f) continue;
         SgLog gb;
         gb.axis = normalize(frameToWorld(ns, rotateZ(vec3(b.axisSharpness), phiO)));
@@ -146,14 +146,14 @@ SRBF_FN ProductSet buildProducts(SCENE_PARAM MaterialGpu m, vec3 ns, vec3 wo, ui
 }
 
 // The sharpest of the material's BRDF lobes in the theta_o bin of wo (0 without lobes):
-// renderSample forms no products below its minimum sharpness (RenderPush.options3.w).
+// renderSample forms no products below its minimum sharpness (RenderPush.minBrdfSharpness).
 SRBF_FN float brdfBinMaxSharpness(SCENE_PARAM MaterialGpu m, vec3 wo, uint envLobes) {
-    uint bins = m.srbf.y;
+    uint bins = m.lobeBins;
     if (bins == 0u) return 0.0f;
     uint bin = brdfLobeBin(bins, wo);
     float sharpest = 0.0f;
-    for (uint k = 0u; k < m.srbf.z; ++k) {
-        SgLobeGpu b = SCENE_LOBE(envLobes + m.srbf.x + bin * m.srbf.z + k);
+    for (uint k = 0u; k < m.lobesPerBin; ++k) {
+        SgLobeGpu b = SCENE_LOBE(envLobes + m.firstLobe + bin * m.lobesPerBin + k);
         if (b.rgbLogLum.w >= -1.0e29f) sharpest = max(sharpest, b.axisSharpness.w);
     }
     return sharpest;

@@ -1,6 +1,7 @@
 // Data shared by the renderer's host code and its kernels: push constants, materials,
-// environment maps, per-triangle shading attributes. Every struct is built of vec4/uvec4
-// so that std430 and C++ agree (checked by static_asserts in src/render/renderer.cpp).
+// environment maps, per-triangle shading attributes. Every struct is built of 16-byte groups
+// (a vec4, a vec3 and a scalar, or four scalars), so that std430 and C++ agree (checked by
+// static_asserts in src/render/prepared_scene.cpp).
 #ifndef SRBF_RENDER_LAYOUT_GLSL
 #define SRBF_RENDER_LAYOUT_GLSL
 #include "common.glsl"
@@ -17,13 +18,13 @@ const uint kMethodRis = 5u;     // resampled product: K env + BRDF candidates, o
 const uint kMethodOracle = 6u;  // benchmark only (host side): kMethodRis, true target, kOracleCandidates
 const uint kMethodBrdfSrbf = 7u;  // the paper's baseline: env + SRBF-lobe BRDF sampling, one sample each, MIS
 
-// Targets of kMethodRis (RenderPush.options3.y & 0xff): what the candidates are resampled by. Any target
+// Targets of kMethodRis (RenderPush.risSettings & 0xff): what the candidates are resampled by. Any target
 // that is positive wherever the integrand is keeps the estimator unbiased; the closer to the
 // integrand, the lower the variance.
 const uint kRisTargetTable = 0u;  // lum(L) x the tabulated rho cos density (+ kRisDefensive cosine)
 const uint kRisTargetSrbf = 1u;   // lum(L) x the fitted SRBF rho cos lobes (+ kRisDefensive lobe albedo x cosine)
 const uint kRisTargetTrue = 2u;   // lum(L f cos): the integrand without visibility (kMethodOracle)
-// Proposals of kMethodRis for its BRDF half of the candidates (RenderPush.options3.y >> 8; the
+// Proposals of kMethodRis for its BRDF half of the candidates (RenderPush.risSettings >> 8; the
 // other half: env sampling).
 const uint kRisProposalTable = 0u;  // materialSample: the tabulated rho cos (+ cosine share)
 const uint kRisProposalSrbf = 1u;   // the fitted SRBF rho cos lobes as a mixture (+ cosine share)
@@ -40,7 +41,7 @@ const uint kDimProductLobe = 4u;    // ... its product lobe (which lobe, directi
 const uint kDimRisPicks = 5u;       // kMethodRis: the uniforms of its first and second pick (2D)
 // kMethodRis: candidate pair j draws its env candidate from kDimRisFirst + 2j, its BRDF one from + 1.
 const uint kDimRisFirst = 6u;
-const uint kMaxRisCandidates = 4096u;  // < 2^16: RenderPush.options3.x packs it
+const uint kMaxRisCandidates = 4096u;  // < 2^16: RenderPush.risCandidates packs it
 const uint kRisDefaultCandidates = 4u;
 // kMethodOracle: as K grows, RIS with the true target samples exactly in proportion to the
 // unshadowed integrand; this many candidates put it close to that limit.
@@ -78,13 +79,13 @@ const float kSrbfEnvShare = 0.75f;
 // Measured on the Lambert floor (relMSE share of the image, grace / pedestrian_overpass):
 // with products 0.0143 / 0.0077, without 0.0091 / 0.0058 (mis 0.0091 / 0.0058).
 const float kSrbfMinBrdfSharpness = 20.0f;
-// RenderPush.options2.w bits.
+// RenderPush.flags bits.
 const uint kFlagEnvLobesSorted = 1u;    // env lobes in decreasing sgLogIntegralBound (buildProductsCulled)
 const uint kFlagMisCompensation = 2u;   // mis, brdf-srbf: env sampling from the MIS-compensated distributions
 const uint kFlagNoShadows = 4u;         // cosine, env, brdf, mis: no shadow rays (the unshadowed image, for the benchmark)
 const uint kFlagBroadToMis = 8u;        // ris: mis where the BRDF is broad (renderSample; srbf's ris technique)
 const uint kFlagResumePass = 16u;       // the pass's samples resume at each pixel's progress (render_body.glsl)
-const uint kSamplerShift = 8u;          // RenderPush.options2.w >> kSamplerShift & 0xff: kSampler* (rng.glsl)
+const uint kSamplerShift = 8u;          // RenderPush.flags >> kSamplerShift & 0xff: kSampler* (rng.glsl)
 const uint kHeuristicBalance = 0u;
 const uint kHeuristicPower = 1u;
 const uint kAovNone = 0u;
@@ -108,28 +109,48 @@ const float kBrdfDefensive = 0.1f;
 const uint kRenderGroupSize = 8u;  // workgroups of 8 x 8 pixels
 
 struct RenderPush {
-    vec4 eye;        // xyz, tan(fovY / 2) in w
-    vec4 right;      // camera basis; right.w = aspect (width / height)
-    vec4 up;         // w: the region rendered, its origin x | y << 16 (uint bits)
-    vec4 forward;    // w: the region's width | height << 16 (uint bits)
-    uvec4 image;     // width, height, first sample index of this pass, samples in this pass
-    uvec4 options;   // method, aov, seed, number of environment maps
-    uvec4 options2;  // MIS heuristic, number of env lobes, product lobes kept (n), kFlag* bits
-    uvec4 options3;  // kMethodRis: candidates K (even) | (how many of the K/2 env candidates are drawn
-                     // from the compensated distributions) << 16, kRisTarget* | kRisProposal* << 8 |
-                     // (picks - 1) << 16;
-                     // kMethodSrbf: the float bits of
-                     // its env share and of its minimum BRDF sharpness
+    vec3 eye;
+    float tanHalfFovY;
+    vec3 right;         // the camera basis
+    float aspect;       // width / height
+    vec3 up;
+    uint regionOrigin;  // the region rendered: its origin x | y << 16
+    vec3 forward;
+    uint regionSize;    // its width | height << 16
+    uint width;         // the image
+    uint height;
+    uint firstSample;   // the first sample index of this pass, and the samples in it
+    uint samples;
+    uint method;        // kMethod* the kernel runs (kMethodRis for the oracle and srbf's ris technique)
+    uint aov;           // kAov*
+    uint seed;
+    uint envCount;      // environment maps
+    uint heuristic;     // kHeuristic*
+    uint envLobes;      // env lobes (the BRDF lobes follow them)
+    uint keepProducts;  // kMethodSrbf's products: kept per shading point (n)
+    uint flags;         // kFlag* bits, and the sampler << kSamplerShift
+    uint risCandidates; // kMethodRis: K (even) | (how many of the K/2 env candidates are drawn from
+                        // the compensated distributions) << 16
+    uint risSettings;   // kMethodRis: kRisTarget* | kRisProposal* << 8 | (picks - 1) << 16
+    float envShare;     // kMethodSrbf's products technique: its share of env-texel sampling
+    float minBrdfSharpness;  // kMethodSrbf: no products (ris: mis) where the bin's lobes are all broader
 };
 
 struct MaterialGpu {
-    vec4 albedo;     // Lambert: rgb, w unused
-    uvec4 kind;      // x: kMaterial*; measured: y = offset of its kBrdfThetaOBins sampling
-                     // distributions in the distribution array, each z floats long
-    uvec4 table;     // measured: its BrdfTableDesc (nThetaH, nThetaD, nPhiD, first texel)
-    uvec4 srbf;      // its fitted rho * cos lobes: first lobe, theta_o bins (uniform over
-                     // [0, pi/2)), lobes per bin; the lobes of a bin are in the local frame
-                     // with phi_o = 0
+    vec3 albedo;          // Lambert: rgb
+    uint kind;            // kMaterial*
+    uint distOffset;      // measured: its kBrdfThetaOBins sampling distributions in the
+    uint distLength;      // distribution array, each distLength floats long
+    uint pad0;
+    uint pad1;
+    uint nThetaH;         // measured: its table (BrdfTableDesc)
+    uint nThetaD;
+    uint nPhiD;
+    uint firstTexel;
+    uint firstLobe;       // its fitted rho * cos lobes: the first, the theta_o bins (uniform over
+    uint lobeBins;        // [0, pi/2)), lobes per bin (0 bins: none); a bin's lobes are in the
+    uint lobesPerBin;     // local frame with phi_o = 0
+    uint pad2;
 };
 
 // A spherical Gaussian lobe rgb * exp(sharpness (dot(w, axis) - 1)) for product sampling;
@@ -141,14 +162,21 @@ struct SgLobeGpu {
 
 // One lat-long map inside the shared texel array; its direction convention is latlong.glsl's.
 struct EnvMapGpu {
-    vec4 toMap0;     // rows of the world-to-map rotation (the transpose of the scene's rotation)
+    vec4 toMap0;          // rows of the world-to-map rotation (the transpose of the scene's rotation)
     vec4 toMap1;
     vec4 toMap2;
-    uvec4 extent;    // first texel, width, height, offset of its distribution in the distribution array
-    vec4 scale;      // x: radiance scale; y: probability of choosing this map when sampling,
-                     // z, w: its interval [z, w) of the map-choice CDF (zero width: never sampled)
-    uvec4 sampling;  // x: offset of its MIS-compensated distribution (envDistOffset); the map-choice
-                     // probabilities are the same for both distributions
+    uint firstTexel;      // its texels in the shared texel array
+    uint width;
+    uint height;
+    uint distOffset;      // its distribution in the distribution array
+    float radianceScale;
+    float choiceProbability;  // of choosing this map when sampling, and its interval
+    float choiceLo;           // [choiceLo, choiceHi) of the map-choice CDF (zero width: never sampled)
+    float choiceHi;
+    uint compensatedDistOffset;  // its MIS-compensated distribution (envDistOffset); the map-choice
+    uint pad0;                   // probabilities are the same for both distributions
+    uint pad1;
+    uint pad2;
 };
 
 struct TriangleAttr {

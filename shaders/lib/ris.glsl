@@ -26,7 +26,7 @@ SRBF_FN RisShading risShading(SCENE_PARAM SurfacePoint s, MaterialGpu m, vec3 wo
     r.envCompensated = envCompensated;
     r.target = target;
     // A Lambert's table target (L x cos) is already the exact unshadowed product: no lobes.
-    if (target == kRisTargetSrbf && !(m.kind.x != kMaterialLambert && m.srbf.y != 0u)) r.target = kRisTargetTable;
+    if (target == kRisTargetSrbf && !(m.kind != kMaterialLambert && m.lobeBins != 0u)) r.target = kRisTargetTable;
     r.b = brdfShading(SCENE_ARG m, wo, proposal, r.target == kRisTargetSrbf, envLobes);
     return r;
 }

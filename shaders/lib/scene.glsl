@@ -55,13 +55,13 @@ struct SceneView {
 
 // Camera ray through image position (px, py) in pixels (row 0 at the top).
 SRBF_FN Ray cameraRay(RenderPush pc, vec2 pixelPos) {
-    float tanHalf = pc.eye.w;
-    float aspect = pc.right.w;
-    float sx = (2.0f * pixelPos.x / float(pc.image.x) - 1.0f) * tanHalf * aspect;
-    float sy = (1.0f - 2.0f * pixelPos.y / float(pc.image.y)) * tanHalf;
+    float tanHalf = pc.tanHalfFovY;
+    float aspect = pc.aspect;
+    float sx = (2.0f * pixelPos.x / float(pc.width) - 1.0f) * tanHalf * aspect;
+    float sy = (1.0f - 2.0f * pixelPos.y / float(pc.height)) * tanHalf;
     Ray r;
-    r.origin = vec3(pc.eye);
-    r.dir = normalize(vec3(pc.forward) + sx * vec3(pc.right) + sy * vec3(pc.up));
+    r.origin = pc.eye;
+    r.dir = normalize(pc.forward + sx * pc.right + sy * pc.up);
     r.tMin = 0.0f;
     r.tMax = 3.0e38f;
     return r;

@@ -3,6 +3,7 @@
 #include "io/files.h"
 
 #include <algorithm>
+#include <cstddef>
 #include <cmath>
 #include <vector>
 
@@ -18,8 +19,13 @@
 namespace srbf::render {
 
 static_assert(sizeof(RenderPush) == 128, "RenderPush must match the GLSL push-constant block");
+static_assert(offsetof(RenderPush, tanHalfFovY) == 12 && offsetof(RenderPush, regionSize) == 60 &&
+                  offsetof(RenderPush, width) == 64 && offsetof(RenderPush, minBrdfSharpness) == 124,
+              "RenderPush's vec3s must each pair with a scalar, as std430 packs them");
 static_assert(sizeof(MaterialGpu) == 64, "MaterialGpu must match std430");
 static_assert(sizeof(EnvMapGpu) == 96, "EnvMapGpu must match std430");
+static_assert(offsetof(MaterialGpu, kind) == 12 && offsetof(MaterialGpu, firstLobe) == 48, "MaterialGpu's std430 offsets");
+static_assert(offsetof(EnvMapGpu, firstTexel) == 48 && offsetof(EnvMapGpu, compensatedDistOffset) == 80, "EnvMapGpu's std430 offsets");
 static_assert(sizeof(TriangleAttr) == 48, "TriangleAttr must match std430");
 
 PreparedScene prepareScene(const scene::Scene& scene, std::vector<io::Image>* envImages) {
@@ -45,25 +51,35 @@ PreparedScene prepareScene(const scene::Scene& scene, std::vector<io::Image>* en
     std::vector<std::pair<std::filesystem::path, MaterialGpu>> loaded;
     for (const scene::Material& m : scene.materials) {
         MaterialGpu g{};
-        g.albedo = glm::vec4(m.albedo, 0.0f);
-        g.kind = glm::uvec4(kMaterialLambert, 0u, 0u, 0u);
+        g.albedo = m.albedo;
+        g.kind = kMaterialLambert;
         const auto same = std::find_if(loaded.begin(), loaded.end(), [&](const auto& l) { return io::sameFile(l.first, m.file); });
         if (m.type == scene::Material::Type::Measured && same != loaded.end()) {
             g = same->second;
-            g.albedo = glm::vec4(m.albedo, 0.0f);
+            g.albedo = m.albedo;
         } else if (m.type == scene::Material::Type::Measured) {
             const io::BrdfTable table = io::loadMeasured(m.file);
             const std::uint32_t base = std::uint32_t(p.brdfTexels.size() / 3);
             p.brdfTexels.insert(p.brdfTexels.end(), table.rgb.begin(), table.rgb.end());
             const std::uint32_t offset = std::uint32_t(p.dist.size());
             const std::uint32_t length = appendBrdfSamplingDistributions(table, p.dist);
-            g.kind = glm::uvec4(kMaterialMeasured, offset, length, 0u);
-            g.table = glm::uvec4(table.nThetaH, table.nThetaD, table.nPhiD, base);
+            g.kind = kMaterialMeasured;
+            g.distOffset = offset;
+            g.distLength = length;
+            g.nThetaH = table.nThetaH;
+            g.nThetaD = table.nThetaD;
+            g.nPhiD = table.nPhiD;
+            g.firstTexel = base;
             loaded.emplace_back(m.file, g);
         }
         p.materials.push_back(g);
     }
-    if (p.materials.empty()) p.materials.push_back(MaterialGpu{glm::vec4(0.8f), glm::uvec4(0u), glm::uvec4(0u), glm::uvec4(0u)});
+    if (p.materials.empty()) {
+        MaterialGpu grey{};
+        grey.albedo = glm::vec3(0.8f);
+        grey.kind = kMaterialLambert;
+        p.materials.push_back(grey);
+    }
     p.lobes.push_back(SgLobeGpu{});  // keep the binding valid until setSrbfLobes
 
     for (const scene::EnvMap& e : scene.envmaps) {
@@ -78,9 +94,11 @@ PreparedScene prepareScene(const scene::Scene& scene, std::vector<io::Image>* en
         g.toMap0 = glm::vec4(toMap[0][0], toMap[1][0], toMap[2][0], 0.0f);
         g.toMap1 = glm::vec4(toMap[0][1], toMap[1][1], toMap[2][1], 0.0f);
         g.toMap2 = glm::vec4(toMap[0][2], toMap[1][2], toMap[2][2], 0.0f);
-        g.extent = glm::uvec4(std::uint32_t(p.envTexels.size()), std::uint32_t(img.width), std::uint32_t(img.height),
-                              std::uint32_t(p.dist.size()));
-        g.scale = glm::vec4(e.scale, 0.0f, 0.0f, 0.0f);
+        g.firstTexel = std::uint32_t(p.envTexels.size());
+        g.width = std::uint32_t(img.width);
+        g.height = std::uint32_t(img.height);
+        g.distOffset = std::uint32_t(p.dist.size());
+        g.radianceScale = e.scale;
         std::vector<double> weights(std::size_t(img.width) * std::size_t(img.height));
         double power = 0.0;  // sum of luminance x solid angle, for choosing between maps
         for (int y = 0; y < img.height; ++y)
@@ -105,29 +123,29 @@ PreparedScene prepareScene(const scene::Scene& scene, std::vector<io::Image>* en
                 compensatedSum += w;
             }
         }
-        g.sampling = glm::uvec4(g.extent.w, 0u, 0u, 0u);
+        g.compensatedDistOffset = g.distOffset;
         if (compensatedSum > 0.0) {
-            g.sampling.x = std::uint32_t(p.dist.size());
+            g.compensatedDistOffset = std::uint32_t(p.dist.size());
             appendDistribution2D(weights, std::uint32_t(img.width), std::uint32_t(img.height), p.dist);
         }
-        g.scale.y = float(power * double(std::abs(e.scale)));  // normalised below
+        g.choiceProbability = float(power * double(std::abs(e.scale)));  // normalised below
         p.envmaps.push_back(g);
         if (envImages) envImages->push_back(std::move(img));
     }
     // Map-choice probabilities and their CDF intervals.
     double totalPower = 0.0;
-    for (const EnvMapGpu& g : p.envmaps) totalPower += g.scale.y;
+    for (const EnvMapGpu& g : p.envmaps) totalPower += g.choiceProbability;
     double acc = 0.0;
     for (EnvMapGpu& g : p.envmaps) {
-        const double prob = totalPower > 0.0 ? g.scale.y / totalPower : 0.0;
-        g.scale.y = float(prob);
-        g.scale.z = float(acc);
+        const double prob = totalPower > 0.0 ? g.choiceProbability / totalPower : 0.0;
+        g.choiceProbability = float(prob);
+        g.choiceLo = float(acc);
         acc += prob;
-        g.scale.w = prob > 0.0 ? float(acc) : g.scale.z;
+        g.choiceHi = prob > 0.0 ? float(acc) : g.choiceLo;
     }
     for (auto it = p.envmaps.rbegin(); it != p.envmaps.rend(); ++it)
-        if (it->scale.y > 0.0f) {
-            it->scale.w = 1.0f;  // the last sampled map closes the CDF exactly
+        if (it->choiceProbability > 0.0f) {
+            it->choiceHi = 1.0f;  // the last sampled map closes the CDF exactly
             break;
         }
     if (p.envTexels.empty()) p.envTexels.emplace_back(0.0f);  // keep the bindings valid
@@ -154,41 +172,54 @@ RenderPush makeRenderPush(const PreparedScene& scene, const RenderOptions& optio
     const glm::vec3 right = glm::normalize(glm::cross(forward, camera.up));
     const glm::vec3 up = glm::cross(right, forward);
     RenderPush pc{};
-    const float tanHalf = std::tan(0.5f * camera.fovYDegrees * kPi / 180.0f);
-    pc.eye = glm::vec4(camera.eye, tanHalf);
-    pc.right = glm::vec4(right, float(camera.width) / float(camera.height));
+    pc.eye = camera.eye;
+    pc.tanHalfFovY = std::tan(0.5f * camera.fovYDegrees * kPi / 180.0f);
+    pc.right = right;
+    pc.aspect = float(camera.width) / float(camera.height);
+    pc.up = up;
+    pc.forward = forward;
     const glm::uvec4 region = renderRegion(camera, options);
-    pc.up = glm::vec4(up, glm::uintBitsToFloat(region.x | region.y << 16));
-    pc.forward = glm::vec4(forward, glm::uintBitsToFloat(region.z | region.w << 16));
-    pc.image = glm::uvec4(std::uint32_t(camera.width), std::uint32_t(camera.height), firstSample, samples);
-    pc.options = glm::uvec4(options.method, options.aov, options.seed, std::uint32_t(scene.envmaps.size()));
-    pc.options2 = glm::uvec4(options.heuristic, scene.envLobeCount, std::min(options.keepProducts, kMaxKeptProducts),
-                             (scene.envLobesSorted ? kFlagEnvLobesSorted : 0u) |
-                                 (options.noShadows ? kFlagNoShadows : 0u) | options.sampler << kSamplerShift);
+    pc.regionOrigin = region.x | region.y << 16;
+    pc.regionSize = region.z | region.w << 16;
+    pc.width = std::uint32_t(camera.width);
+    pc.height = std::uint32_t(camera.height);
+    pc.firstSample = firstSample;
+    pc.samples = samples;
+    pc.method = options.method;
+    pc.aov = options.aov;
+    pc.seed = options.seed;
+    pc.envCount = std::uint32_t(scene.envmaps.size());
+    pc.heuristic = options.heuristic;
+    pc.envLobes = scene.envLobeCount;
+    pc.keepProducts = std::min(options.keepProducts, kMaxKeptProducts);
+    pc.flags = (scene.envLobesSorted ? kFlagEnvLobesSorted : 0u) | (options.noShadows ? kFlagNoShadows : 0u) |
+               options.sampler << kSamplerShift;
     // The oracle and srbf's ris technique are kMethodRis in the kernel, with their own settings.
     const bool srbfRis = options.method == kMethodSrbf && options.srbfTechnique == kSrbfRis;
     std::uint32_t risTarget = options.risTarget, proposal = kRisProposalTable, candidates = options.risCandidates;
     std::uint32_t picks = options.risPicks;
     if (options.method == kMethodOracle) {
-        pc.options.x = kMethodRis;
+        pc.method = kMethodRis;
         risTarget = kRisTargetTrue;
         candidates = options.oracleCandidates;
     } else if (srbfRis && options.srbfBroadToMis && !(scene.brdfLobeMaxSharpness >= options.srbfMinBrdfSharpness)) {
         // Every shading point of the scene is broad (renderSample's kFlagBroadToMis): the
         // technique is mis throughout, run as such (in mis's own kernel).
-        pc.options.x = kMethodMis;
+        pc.method = kMethodMis;
     } else if (srbfRis) {
-        pc.options.x = kMethodRis;
+        pc.method = kMethodRis;
         risTarget = options.srbfTarget;
         proposal = options.srbfProposal;
         picks = options.srbfPicks;
     }
     const float compensatedShare = srbfRis ? options.srbfCompensation : options.misCompensation ? 1.0f : 0.0f;
     const std::uint32_t compensatedEnv = std::uint32_t(std::lround(compensatedShare * float(candidates / 2)));
-    if (compensatedShare > 0.0f) pc.options2.w |= kFlagMisCompensation;
-    if (srbfRis && options.srbfBroadToMis) pc.options2.w |= kFlagBroadToMis;
-    pc.options3 = glm::uvec4(candidates | compensatedEnv << 16u, risTarget | proposal << 8u | (picks - 1u) << 16u,
-                             glm::floatBitsToUint(options.srbfEnvShare), glm::floatBitsToUint(options.srbfMinBrdfSharpness));
+    if (compensatedShare > 0.0f) pc.flags |= kFlagMisCompensation;
+    if (srbfRis && options.srbfBroadToMis) pc.flags |= kFlagBroadToMis;
+    pc.risCandidates = candidates | compensatedEnv << 16u;
+    pc.risSettings = risTarget | proposal << 8u | (picks - 1u) << 16u;
+    pc.envShare = options.srbfEnvShare;
+    pc.minBrdfSharpness = options.srbfMinBrdfSharpness;
     return pc;
 }
 
@@ -223,7 +254,7 @@ void setSrbfLobes(PreparedScene& p, const std::vector<SrbfLobe>& envWorld,
     p.srbfLobesSet = true;
     p.envLobesSorted = true;
     for (std::size_t m = 0; m < p.materials.size(); ++m) {
-        p.materials[m].srbf = glm::uvec4(0u);
+        p.materials[m].firstLobe = p.materials[m].lobeBins = p.materials[m].lobesPerBin = 0u;
         if (m >= materialBins.size() || materialBins[m].empty()) continue;
         const auto& bins = materialBins[m];
         const std::size_t perBin = bins[0].size();
@@ -232,11 +263,13 @@ void setSrbfLobes(PreparedScene& p, const std::vector<SrbfLobe>& envWorld,
             if (bin.size() != perBin) throw std::invalid_argument("setSrbfLobes: theta_o bins with different lobe counts");
             for (const SrbfLobe& l : bin) {
                 p.lobes.push_back(toGpu(l, "BRDF"));
-                if (p.materials[m].kind.x != kMaterialLambert && luminance(l.rgb) > 0.0f)
+                if (p.materials[m].kind != kMaterialLambert && luminance(l.rgb) > 0.0f)
                     p.brdfLobeMaxSharpness = std::max(p.brdfLobeMaxSharpness, l.sharpness);
             }
         }
-        p.materials[m].srbf = glm::uvec4(first, std::uint32_t(bins.size()), std::uint32_t(perBin), 0u);
+        p.materials[m].firstLobe = first;
+        p.materials[m].lobeBins = std::uint32_t(bins.size());
+        p.materials[m].lobesPerBin = std::uint32_t(perBin);
     }
     if (p.lobes.empty()) p.lobes.push_back(SgLobeGpu{});
 }

@@ -67,7 +67,7 @@ static_assert(std::size(kKernels) == kKernelCount);
 KernelId kernelFor(const RenderOptions& options, const RenderPush& pc) {
     if (options.aov != kAovNone) return kAnyKernel;
     if (options.method == kMethodSrbf && options.srbfTechnique == kSrbfProducts) return kProductsKernel;
-    switch (pc.options.x) {  // the method the kernel runs: the oracle and srbf's ris technique are kMethodRis
+    switch (pc.method) {  // the method the kernel runs: the oracle and srbf's ris technique are kMethodRis
         case kMethodCosine: return kCosineKernel;
         case kMethodEnv: return kEnvKernel;
         case kMethodBrdf: return kBrdfKernel;
@@ -234,7 +234,7 @@ double Renderer::renderPass(gpu::Buffer& accum, const RenderOptions& options, st
             throw std::runtime_error("one sample needs more loop iterations than this Vulkan driver runs per shader "
                                      "invocation (lavapipe: 65,535) at " + std::to_string(head.stuck) +
                                      " pixels; the scene or the method's settings are too heavy for it");
-        pc.options2.w |= kFlagResumePass;
+        pc.flags |= kFlagResumePass;
         ++resumedDispatches_;
     }
 }

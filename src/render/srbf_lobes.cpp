@@ -170,16 +170,16 @@ void prepareSrbfLobes(const scene::Scene& scene, PreparedScene& prepared, const 
     std::vector<std::vector<std::vector<SrbfLobe>>> materials;
     for (std::size_t i = 0; i < scene.materials.size(); ++i) {
         const scene::Material& m = scene.materials[i];
-        // A measured material's table, from the prepared scene's texels (MaterialGpu::table).
+        // A measured material's table, from the prepared scene's texels (MaterialGpu's table fields).
         std::optional<io::BrdfTable> table;
         if (m.type == scene::Material::Type::Measured && i < prepared.materials.size()) {
-            const glm::uvec4 t = prepared.materials[i].table;
+            const MaterialGpu& g = prepared.materials[i];
             io::BrdfTable b;
-            b.nThetaH = t.x;
-            b.nThetaD = t.y;
-            b.nPhiD = t.z;
+            b.nThetaH = g.nThetaH;
+            b.nThetaD = g.nThetaD;
+            b.nPhiD = g.nPhiD;
             b.source = m.file.string();
-            const auto first = prepared.brdfTexels.begin() + std::ptrdiff_t(3 * std::size_t(t.w));
+            const auto first = prepared.brdfTexels.begin() + std::ptrdiff_t(3 * std::size_t(g.firstTexel));
             b.rgb.assign(first, first + std::ptrdiff_t(3 * b.cells()));
             table = std::move(b);
         }
