@@ -15,12 +15,7 @@ namespace srbf::cli {
 void addRenderArgs(CLI::App* cmd, RenderArgs& args, bool withMethod) {
     cmd->add_option("scene", args.scene, "Scene file (JSON, see docs/scene_format.md)")->required();
     if (withMethod) {
-        cmd->add_option("--method", args.method,
-                        "Estimator: cosine (hemisphere), env (env-map importance sampling), brdf (BRDF sampling), "
-                        "mis (env + brdf with multiple importance sampling), ris (env + brdf candidates resampled by "
-                        "radiance x BRDF density, one shadow ray), srbf (SRBF product sampling, see --srbf-technique; "
-                        "fits the lobes or reuses cached fits), brdf-srbf (env + sampling of the fitted BRDF lobes, MIS: "
-                        "the paper's baseline), oracle (benchmark: resampling by the true unshadowed integrand)")
+        cmd->add_option("--method", args.method, "Estimator: " + render::methodHelp())
             ->capture_default_str();
         cmd->add_option("--aov", args.aov, "Render an AOV instead: normal, depth (distance), primitive (index, -1 = miss); none: radiance")
             ->capture_default_str();

@@ -170,19 +170,30 @@ TEST(BrdfSampling, ChiSquareRejectsAWrongPdf) {
     EXPECT_LT(r.p, 1e-6);
 }
 
+namespace {
+
+// `count` lobes of random axes, sharpness 10^(lo .. lo + span) and amplitudes 0.1 .. 10.1.
+std::vector<SgLobeGpu> randomLobes(std::mt19937& rng, std::uint32_t count, float lo, float span) {
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    std::normal_distribution<float> g;
+    std::vector<SgLobeGpu> lobes;
+    for (std::uint32_t i = 0; i < count; ++i) {
+        const vec3 axis = normalize(vec3(g(rng), g(rng), g(rng)));
+        const float sharpness = std::pow(10.0f, lo + span * u(rng));
+        lobes.push_back(SgLobeGpu{vec4(axis, sharpness), vec4(vec3(1.0f), std::log(0.1f + 10.0f * u(rng)))});
+    }
+    return lobes;
+}
+
+}  // namespace
+
 TEST(ProductSampling, MixtureOfKeptProductsFollowsItsPdf) {
     // The kept products of random env and BRDF lobes at a shading point: sampleProducts against
     // pdfProducts (chi-square over the whole sphere), and the pdf integrates to 1.
     std::mt19937 rng(9);
     std::uniform_real_distribution<float> u(0.0f, 1.0f);
-    std::normal_distribution<float> g;
-    auto randomDir = [&] { return normalize(vec3(g(rng), g(rng), g(rng))); };
-    std::vector<SgLobeGpu> lobes;
     const std::uint32_t envLobes = 12, bins = 4, perBin = 3;
-    for (std::uint32_t i = 0; i < envLobes + bins * perBin; ++i) {
-        const float sharpness = std::pow(10.0f, -1.0f + 3.0f * u(rng));
-        lobes.push_back(SgLobeGpu{vec4(randomDir(), sharpness), vec4(vec3(1.0f), std::log(0.1f + 10.0f * u(rng)))});
-    }
+    const std::vector<SgLobeGpu> lobes = randomLobes(rng, envLobes + bins * perBin, -1.0f, 3.0f);
     SceneView view{};
     view.lobes = lobes.data();
     MaterialGpu m{};
@@ -398,13 +409,8 @@ TEST(ProductSampling, TechniqueWithItsEnvShareFollowsItsPdf) {
     // integral, and the pdf sampleSrbfProducts returns is pdfSrbfProducts's.
     std::mt19937 rng(13);
     std::uniform_real_distribution<float> u(0.0f, 1.0f);
-    std::normal_distribution<float> g;
-    auto randomDir = [&] { return normalize(vec3(g(rng), g(rng), g(rng))); };
-    std::vector<SgLobeGpu> lobes;
     const std::uint32_t envLobes = 10, bins = 2, perBin = 3;
-    for (std::uint32_t i = 0; i < envLobes + bins * perBin; ++i)
-        lobes.push_back(SgLobeGpu{vec4(randomDir(), std::pow(10.0f, -0.5f + 2.5f * u(rng))),
-                                  vec4(vec3(1.0f), std::log(0.1f + 10.0f * u(rng)))});
+    const std::vector<SgLobeGpu> lobes = randomLobes(rng, envLobes + bins * perBin, -0.5f, 2.5f);
     const TwoMaps env;
     SceneView view{};
     env.into(view);

@@ -64,8 +64,10 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
     uint pixelIndex = pixel.y * pc.width + pixel.x;
 #ifdef SRBF_ONLY_METHOD
     uint aov = kAovNone;
+    uint method = SRBF_ONLY_METHOD;
 #else
     uint aov = pc.aov;
+    uint method = pc.method;
 #endif
     uint envCount = pc.envCount;
     SampleStream stream = sampleStream(pixelIndex, sampleIndex, pc.seed, (pc.flags >> kSamplerShift) & 0xffu);
@@ -84,11 +86,6 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
     if (hit.prim == kNoHit) return vec4(envRadiance(SCENE_ARG envCount, ray.dir), 0.0f);
     SurfacePoint s = surfacePoint(SCENE_ARG ray, hit);
     MaterialGpu m = SCENE_MATERIAL(s.material);
-#ifdef SRBF_ONLY_METHOD
-    uint method = SRBF_ONLY_METHOD;
-#else
-    uint method = pc.method;
-#endif
     uint heuristic = pc.heuristic;
     bool compensated = (pc.flags & kFlagMisCompensation) != 0u;
     bool shadows = (pc.flags & kFlagNoShadows) == 0u;

@@ -47,35 +47,60 @@ std::vector<VkDescriptorType> renderBindings() {
     return {texel, texel, storage, storage, texel, storage, storage, texel, texel, texel, storage};
 }
 
-// The render kernels (Renderer::kernel): the one for any method and the AOVs, one per method
-// (lavapipe runs both sides of every branch, so a kernel that cannot take the other methods'
-// branches is faster: mis 1.3-1.4x), and srbf's products technique.
+// The render kernels (Renderer::kernel): render.comp takes any method and the AOVs; each
+// method's own kernel (render_<method>.comp) cannot take the others' branches, and is faster
+// for it (lavapipe runs both sides of every branch); render_srbf.comp holds srbf's products
+// technique.
 struct KernelSource {
     const char* name;
     std::span<const std::uint32_t> spirv;
 };
 #define SRBF_KERNEL(name) KernelSource{#name, {kSpv_##name, sizeof(kSpv_##name) / sizeof(std::uint32_t)}}
-const KernelSource kKernels[] = {SRBF_KERNEL(render),      SRBF_KERNEL(render_cosine),    SRBF_KERNEL(render_env),
-                                 SRBF_KERNEL(render_brdf), SRBF_KERNEL(render_mis),       SRBF_KERNEL(render_ris),
-                                 SRBF_KERNEL(render_brdf_srbf), SRBF_KERNEL(render_srbf)};
-#undef SRBF_KERNEL
-enum KernelId : std::size_t { kAnyKernel, kCosineKernel, kEnvKernel, kBrdfKernel, kMisKernel, kRisKernel, kBrdfSrbfKernel,
-                              kProductsKernel, kKernelCount };
-static_assert(std::size(kKernels) == kKernelCount);
+#define SRBF_NO_KERNEL KernelSource{nullptr, {}}
 
-// The kernel of a pass with these options and push constants (makeRenderPush's).
-KernelId kernelFor(const RenderOptions& options, const RenderPush& pc) {
-    if (options.aov != kAovNone) return kAnyKernel;
-    if (options.method == kMethodSrbf && options.srbfTechnique == kSrbfProducts) return kProductsKernel;
-    switch (pc.method) {  // the method the kernel runs: the oracle and srbf's ris technique are kMethodRis
-        case kMethodCosine: return kCosineKernel;
-        case kMethodEnv: return kEnvKernel;
-        case kMethodBrdf: return kBrdfKernel;
-        case kMethodMis: return kMisKernel;
-        case kMethodRis: return kRisKernel;
-        case kMethodBrdfSrbf: return kBrdfSrbfKernel;
-        default: return kAnyKernel;
-    }
+// Every method, in one place: its command-line name, its kMethod id, the kernel that runs it
+// alone (none for those makeRenderPush runs as another method: the oracle and srbf's ris
+// technique as ris, srbf at broad points as mis), whether it needs the fitted SRBF lobes, and
+// what it is. A method is its techniques' header(s) under shaders/lib, its branch in
+// renderSample, its kernel file and a row here.
+struct MethodInfo {
+    const char* name;
+    std::uint32_t id;
+    KernelSource kernel;
+    bool lobes;
+    const char* help;
+};
+const MethodInfo kMethods[] = {
+    {"cosine", kMethodCosine, SRBF_KERNEL(render_cosine), false, "hemisphere"},
+    {"env", kMethodEnv, SRBF_KERNEL(render_env), false, "env-map importance sampling"},
+    {"brdf", kMethodBrdf, SRBF_KERNEL(render_brdf), false, "BRDF sampling"},
+    {"mis", kMethodMis, SRBF_KERNEL(render_mis), false, "env + brdf with multiple importance sampling"},
+    {"ris", kMethodRis, SRBF_KERNEL(render_ris), false,
+     "env + brdf candidates resampled by radiance x BRDF density, one shadow ray"},
+    {"srbf", kMethodSrbf, SRBF_NO_KERNEL, true,
+     "SRBF product sampling, see --srbf-technique; fits the lobes or reuses cached fits"},
+    {"brdf-srbf", kMethodBrdfSrbf, SRBF_KERNEL(render_brdf_srbf), true,
+     "env + sampling of the fitted BRDF lobes, MIS: the paper's baseline"},
+    {"oracle", kMethodOracle, SRBF_NO_KERNEL, false, "benchmark: resampling by the true unshadowed integrand"},
+};
+const KernelSource kAnyKernel = SRBF_KERNEL(render);
+const KernelSource kProductsKernel = SRBF_KERNEL(render_srbf);
+#undef SRBF_KERNEL
+#undef SRBF_NO_KERNEL
+// Renderer::kernels_ slots: the any kernel, the products kernel, then each method's.
+constexpr std::size_t kKernelSlots = 2 + std::size(kMethods);
+
+// The kernel slot of a pass with these options and push constants (makeRenderPush's).
+std::size_t kernelFor(const RenderOptions& options, const RenderPush& pc) {
+    if (options.aov != kAovNone) return 0;
+    if (options.method == kMethodSrbf && options.srbfTechnique == kSrbfProducts) return 1;
+    for (std::size_t i = 0; i < std::size(kMethods); ++i)
+        if (kMethods[i].id == pc.method && kMethods[i].kernel.name) return 2 + i;
+    return 0;
+}
+
+const KernelSource& kernelSource(std::size_t slot) {
+    return slot == 0 ? kAnyKernel : slot == 1 ? kProductsKernel : kMethods[slot - 2].kernel;
 }
 
 // The head of render_body.glsl's Progress buffer (a done count per pixel follows).
@@ -86,20 +111,25 @@ struct ProgressHead {
 }  // namespace
 
 std::uint32_t methodFromName(const std::string& name) {
-    if (name == "cosine") return kMethodCosine;
-    if (name == "env") return kMethodEnv;
-    if (name == "brdf") return kMethodBrdf;
-    if (name == "mis") return kMethodMis;
-    if (name == "srbf") return kMethodSrbf;
-    if (name == "ris") return kMethodRis;
-    if (name == "oracle") return kMethodOracle;
-    if (name == "brdf-srbf") return kMethodBrdfSrbf;
-    throw std::invalid_argument("--method " + name +
-                                ": unknown method (known: cosine, env, brdf, mis, ris, srbf, brdf-srbf, oracle)");
+    std::string known;
+    for (const MethodInfo& m : kMethods) {
+        if (name == m.name) return m.id;
+        known += std::string(known.empty() ? "" : ", ") + m.name;
+    }
+    throw std::invalid_argument("--method " + name + ": unknown method (known: " + known + ")");
+}
+
+std::string methodHelp() {
+    std::string help;
+    for (const MethodInfo& m : kMethods) help += std::string(help.empty() ? "" : ", ") + m.name + " (" + m.help + ")";
+    return help;
 }
 
 bool needsSrbfLobes(const RenderOptions& options) {
-    return (options.method == kMethodSrbf || options.method == kMethodBrdfSrbf) && options.aov == kAovNone;
+    if (options.aov != kAovNone) return false;
+    for (const MethodInfo& m : kMethods)
+        if (m.id == options.method) return m.lobes;
+    return false;
 }
 
 std::uint32_t samplerFromName(const std::string& name) {
@@ -156,7 +186,7 @@ Renderer::Renderer(gpu::Context& context, const PreparedScene& scene)
       dist_(texels(context, scene.dist, VK_FORMAT_R32_SFLOAT)),
       brdfTexels_(texels(context, rgbaTexels(scene.brdfTexels), VK_FORMAT_R32G32B32A32_SFLOAT)),
       lobes_(texels(context, scene.lobes, VK_FORMAT_R32G32B32A32_SFLOAT)),  // 2 texels per lobe
-      kernels_(kKernelCount) {
+      kernels_(kKernelSlots) {
     const std::uint64_t limit = context.info().maxTexelBufferElements;
     if (scene.dist.size() > limit)
         throw std::runtime_error("the scene's sampling distributions (" + std::to_string(scene.dist.size()) +
@@ -190,11 +220,12 @@ gpu::Buffer Renderer::createAccumulation() const {
     return accum;
 }
 
-gpu::Kernel& Renderer::kernel(std::size_t id) {
-    if (!kernels_[id])
-        kernels_[id] = std::make_unique<gpu::Kernel>(context_, kKernels[id].name, kKernels[id].spirv, renderBindings(),
-                                                     std::uint32_t(sizeof(RenderPush)));
-    return *kernels_[id];
+gpu::Kernel& Renderer::kernel(std::size_t slot) {
+    if (!kernels_[slot]) {
+        const KernelSource& k = kernelSource(slot);
+        kernels_[slot] = std::make_unique<gpu::Kernel>(context_, k.name, k.spirv, renderBindings(), std::uint32_t(sizeof(RenderPush)));
+    }
+    return *kernels_[slot];
 }
 
 double Renderer::renderPass(gpu::Buffer& accum, const RenderOptions& options, std::uint32_t firstSample,

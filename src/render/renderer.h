@@ -24,9 +24,10 @@ struct RenderStats {
     std::uint32_t resumedDispatches = 0;  // extra dispatches for passes the driver's loop limit cut short
 };
 
-// Names for the command line: methods "cosine", "env", "brdf", "mis", "ris", "srbf", "brdf-srbf", "oracle"; AOVs "normal", "depth",
+// Names for the command line: methods as methodHelp lists them; AOVs "normal", "depth",
 // "primitive"; heuristics "balance", "power"; samplers "independent", "sobol". Throw on others.
 std::uint32_t methodFromName(const std::string& name);
+std::string methodHelp();  // "cosine (hemisphere), env (...), ...": every method and what it is
 std::uint32_t samplerFromName(const std::string& name);
 std::uint32_t aovFromName(const std::string& name);
 std::uint32_t heuristicFromName(const std::string& name);
@@ -75,9 +76,9 @@ private:
     gpu::Buffer nodes_, tris_, attrs_, materials_, envTexels_, envmaps_, dist_, brdfTexels_, lobes_;
     gpu::Buffer progress_;    // render_body.glsl's Progress, sized to the camera at each pass
     std::uint32_t resumedDispatches_ = 0;  // since construction (RenderStats)
-    // The render kernels (renderer.cpp's kKernels), each created when a pass first needs it.
+    // The render kernels (renderer.cpp's kernelFor slots), each created when a pass first needs it.
     std::vector<std::unique_ptr<gpu::Kernel>> kernels_;
-    gpu::Kernel& kernel(std::size_t id);
+    gpu::Kernel& kernel(std::size_t slot);
 };
 
 }  // namespace srbf::render
