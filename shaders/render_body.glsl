@@ -1,23 +1,23 @@
 // The body of the render kernels (render*.comp): one pass of samples per pixel, added to the
 // accumulation buffer. The includer sets SRBF_PRODUCTS, and SRBF_ONLY_METHOD for a kernel of
 // one method (see lib/integrator.glsl).
-layout(binding = 0) uniform usamplerBuffer uBvhNodes;
-layout(binding = 1) uniform usamplerBuffer uBvhTris;
-layout(binding = 4) uniform samplerBuffer uEnvTexels;
 #include "lib/render_layout.glsl"
-layout(std430, binding = 2) readonly buffer Attrs { TriangleAttr attrs[]; };
-layout(std430, binding = 3) readonly buffer Materials { MaterialGpu materials[]; };
-layout(std430, binding = 5) readonly buffer EnvMaps { EnvMapGpu envmaps[]; };
+layout(binding = kBindBvhNodes) uniform usamplerBuffer uBvhNodes;
+layout(binding = kBindBvhTris) uniform usamplerBuffer uBvhTris;
+layout(binding = kBindEnvTexels) uniform samplerBuffer uEnvTexels;
+layout(std430, binding = kBindAttrs) readonly buffer Attrs { TriangleAttr attrs[]; };
+layout(std430, binding = kBindMaterials) readonly buffer Materials { MaterialGpu materials[]; };
+layout(std430, binding = kBindEnvMaps) readonly buffer EnvMaps { EnvMapGpu envmaps[]; };
 // Every sampling distribution (lib/distribution.glsl), one R32F texel per float: lavapipe reads
 // texel buffers faster than storage buffers, and they reach further.
-layout(binding = 7) uniform samplerBuffer uDist;
+layout(binding = kBindDist) uniform samplerBuffer uDist;
 #define DIST_FETCH(i) texelFetch(uDist, int(i)).x
 // The measured BRDF tables, one RGBA32F texel per cell (texel buffers reach further than storage
 // buffers and read faster on lavapipe).
-layout(binding = 8) uniform samplerBuffer uBrdfTexels;
+layout(binding = kBindBrdfTexels) uniform samplerBuffer uBrdfTexels;
 // The SRBF lobes, two texels each: a uniform texel buffer, as the BVH, because lavapipe reads
 // those much faster than a storage buffer (buildProducts reads ~300 lobes per pixel).
-layout(binding = 9) uniform samplerBuffer uLobes;
+layout(binding = kBindLobes) uniform samplerBuffer uLobes;
 SgLobeGpu lobeFetch(uint i) {
     SgLobeGpu l;
     l.axisSharpness = texelFetch(uLobes, int(2u * i));
@@ -25,11 +25,11 @@ SgLobeGpu lobeFetch(uint i) {
     return l;
 }
 vec3 brdfTableFetch(uint i) { return texelFetch(uBrdfTexels, int(i)).rgb; }
-layout(std430, binding = 6) buffer Accum { vec4 accum[]; };  // rgb sum, number of dropped non-finite samples
+layout(std430, binding = kBindAccum) buffer Accum { vec4 accum[]; };  // rgb sum, number of dropped non-finite samples
 // How far each pixel got in this pass (renderPixelPass) and how many pixels did not finish, or
 // made no progress at all in this dispatch; the host dispatches the pass again (kFlagResumePass)
 // until every pixel has all its samples.
-layout(std430, binding = 10) buffer Progress { uint incomplete; uint stuck; uint pad0; uint pad1; uint done[]; };
+layout(std430, binding = kBindProgress) buffer Progress { uint incomplete; uint stuck; uint pad0; uint pad1; uint done[]; };
 #include "lib/integrator.glsl"
 
 layout(local_size_x = 8, local_size_y = 8) in;

@@ -165,11 +165,7 @@ void runBenchRays(const Args& args) {
     for (const std::string& f : args.spirv) variants.push_back({std::filesystem::path(f).filename().string(), readSpirv(f)});
     std::vector<std::unique_ptr<gpu::Kernel>> kernels;
     for (const GpuVariant& v : variants)
-        kernels.push_back(std::make_unique<gpu::Kernel>(
-            ctx, v.name, v.spirv,
-            std::vector<VkDescriptorType>{VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER, VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER,
-                                          VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER},
-            8));
+        kernels.push_back(std::make_unique<gpu::Kernel>(ctx, v.name, v.spirv, 8));
 
     std::printf("machine: %s, %u cores (Embree on %u threads); Vulkan device %s, driver %s\n", bench::cpuModel().c_str(),
                 std::thread::hardware_concurrency(), threads, ctx.info().name.c_str(), ctx.info().driver.c_str());

@@ -18,6 +18,8 @@
 #include "lib/test_sg_layout.glsl"
 #include "spv/test_sg.spv.h"
 #include "spv/test_texel.spv.h"
+#include "spv/render_mis.spv.h"
+#include "lib/render_layout.glsl"
 
 using namespace srbf;
 using test::GpuTest;
@@ -98,8 +100,7 @@ TEST_F(GpuTest, TexelBufferPushConstantsAndTimestamps) {
     source.upload(std::span<const float>(texels));
     gpu::Buffer out(test::gpuContext(), texels.size() * 4, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT, VK_FORMAT_UNDEFINED,
                     gpu::HostAccess::Staged);
-    gpu::Kernel kernel(test::gpuContext(), "test_texel", spirv(kSpv_test_texel, sizeof(kSpv_test_texel)),
-                       {VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER}, 8);
+    gpu::Kernel kernel(test::gpuContext(), "test_texel", spirv(kSpv_test_texel, sizeof(kSpv_test_texel)), 8);
     struct {
         std::uint32_t count;
         float scale;
@@ -198,8 +199,7 @@ TEST_F(GpuTest, LobeLibraryMatchesCpu) {
     std::vector<SgProbeIn> in = makeProbeInputs(n);
     gpu::Buffer inBuf = gpu::Buffer::storage(test::gpuContext(), std::span<const SgProbeIn>(in));
     gpu::Buffer outBuf(test::gpuContext(), n * sizeof(SgProbeOut), VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
-    gpu::Kernel kernel(test::gpuContext(), "test_sg", spirv(kSpv_test_sg, sizeof(kSpv_test_sg)),
-                       {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER}, 4);
+    gpu::Kernel kernel(test::gpuContext(), "test_sg", spirv(kSpv_test_sg, sizeof(kSpv_test_sg)), 4);
     const std::uint32_t count = n;
     kernel.run({&inBuf, &outBuf}, gpu::groupsFor(n, 64), 1, 1, &count, 4);
     std::vector<SgProbeOut> gpuOut = outBuf.download<SgProbeOut>(n);
@@ -243,4 +243,33 @@ TEST_F(GpuTest, LobeLibraryMatchesCpu) {
             bvec4(false, true, false, true));
     compare("frameT", field(gpuOut, &SgProbeOut::frameT), field(cpuOut, &SgProbeOut::frameT), vec4(1), 1e-5);
     compare("frameB", field(gpuOut, &SgProbeOut::frameB), field(cpuOut, &SgProbeOut::frameB), vec4(1), 1e-5);
+}
+
+TEST(Kernel, BindingsAreReadFromTheSpirv) {
+    // A kernel's descriptor bindings come from its SPIR-V: a uniform texel buffer and a storage
+    // buffer here, each render kernel's 11 in render_layout.glsl's numbering; malformed code and
+    // resources of another set are refused, naming the kernel.
+    using Bindings = std::vector<std::pair<std::uint32_t, VkDescriptorType>>;
+    EXPECT_EQ(gpu::descriptorBindings("test_texel", spirv(kSpv_test_texel, sizeof(kSpv_test_texel))),
+              (Bindings{{0, VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER}, {1, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER}}));
+    const Bindings render = gpu::descriptorBindings("render_mis", spirv(kSpv_render_mis, sizeof(kSpv_render_mis)));
+    ASSERT_EQ(render.size(), kRenderBindings);
+    const VkDescriptorType texel = VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER, storage = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+    for (const auto& [binding, type] : render) {
+        const bool texels = binding == kBindBvhNodes || binding == kBindBvhTris || binding == kBindEnvTexels ||
+                            binding == kBindDist || binding == kBindBrdfTexels || binding == kBindLobes;
+        EXPECT_EQ(type, texels ? texel : storage) << "binding " << binding;
+    }
+    std::vector<std::uint32_t> cut(kSpv_test_texel, kSpv_test_texel + 40);
+    EXPECT_THROW(
+        {
+            try {
+                gpu::descriptorBindings("cut", cut);
+            } catch (const std::runtime_error& e) {
+                EXPECT_NE(std::string(e.what()).find("kernel cut: SPIR-V: truncated"), std::string::npos) << e.what();
+                throw;
+            }
+        },
+        std::runtime_error);
+    EXPECT_THROW(gpu::descriptorBindings("words", std::vector<std::uint32_t>{1, 2, 3, 4, 5, 6}), std::runtime_error);
 }

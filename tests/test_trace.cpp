@@ -62,10 +62,7 @@ std::vector<Hit> traceGpu(const accel::Bvh& bvh, const std::vector<Ray>& rays, b
     tris.upload(std::span<const uvec4>(bvh.tris));
     gpu::Buffer rayBuf = gpu::Buffer::storage(ctx, std::span<const Ray>(rays));
     gpu::Buffer hitBuf(ctx, rays.size() * 16, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
-    static gpu::Kernel kernel(ctx, "trace_rays", {kSpv_trace_rays, sizeof(kSpv_trace_rays) / 4},
-                              {VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER, VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER,
-                               VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER},
-                              8);
+    static gpu::Kernel kernel(ctx, "trace_rays", {kSpv_trace_rays, sizeof(kSpv_trace_rays) / 4}, 8);
     struct {
         std::uint32_t count, anyHit;
     } push{std::uint32_t(rays.size()), anyHit ? 1u : 0u};

@@ -108,6 +108,21 @@ const float kBrdfDefensive = 0.1f;
 
 const uint kRenderGroupSize = 8u;  // workgroups of 8 x 8 pixels
 
+// The render kernels' bindings (render_body.glsl declares each resource and its type; the host
+// binds its buffers by these numbers and reads the types from the SPIR-V).
+const uint kBindBvhNodes = 0u;
+const uint kBindBvhTris = 1u;
+const uint kBindAttrs = 2u;
+const uint kBindMaterials = 3u;
+const uint kBindEnvTexels = 4u;
+const uint kBindEnvMaps = 5u;
+const uint kBindAccum = 6u;
+const uint kBindDist = 7u;
+const uint kBindBrdfTexels = 8u;
+const uint kBindLobes = 9u;
+const uint kBindProgress = 10u;
+const uint kRenderBindings = 11u;
+
 struct RenderPush {
     vec3 eye;
     float tanHalfFovY;

@@ -1,5 +1,6 @@
 #include "gpu/kernel.h"
 
+#include <algorithm>
 #include <map>
 #include <stdexcept>
 
@@ -9,9 +10,75 @@
 
 namespace srbf::gpu {
 
-Kernel::Kernel(Context& context, std::string name, std::span<const std::uint32_t> spirv,
-               std::vector<VkDescriptorType> bindings, std::uint32_t pushConstantBytes)
-    : context_(context), name_(std::move(name)), bindings_(std::move(bindings)), pushConstantBytes_(pushConstantBytes) {
+std::vector<std::pair<std::uint32_t, VkDescriptorType>> descriptorBindings(const std::string& name,
+                                                                          std::span<const std::uint32_t> spirv) {
+    auto fail = [&](const std::string& what) { return std::runtime_error("kernel " + name + ": SPIR-V: " + what); };
+    if (spirv.size() < 5 || spirv[0] != 0x07230203u) throw fail("not a SPIR-V module");
+    // SPIR-V opcodes, storage classes and decorations (the SPIR-V specification, section 3).
+    enum : std::uint32_t { kOpTypeImage = 25, kOpTypeSampledImage = 27, kOpTypeStruct = 30, kOpTypePointer = 32,
+                           kOpVariable = 59, kOpDecorate = 71 };
+    enum : std::uint32_t { kUniformConstant = 0, kUniform = 2, kStorageBuffer = 12 };
+    enum : std::uint32_t { kBlock = 2, kBufferBlock = 3, kBinding = 33, kDescriptorSet = 34 };
+    enum : std::uint32_t { kDimBuffer = 5 };
+    std::map<std::uint32_t, std::uint32_t> binding, set;
+    std::map<std::uint32_t, bool> bufferBlock;                          // struct id -> BufferBlock
+    std::map<std::uint32_t, std::pair<std::uint32_t, std::uint32_t>> image;  // id -> (dim, sampled)
+    std::map<std::uint32_t, std::uint32_t> sampledImage;                // id -> image type
+    std::map<std::uint32_t, std::pair<std::uint32_t, std::uint32_t>> pointer;  // id -> (class, type)
+    std::vector<std::pair<std::uint32_t, std::uint32_t>> variables;     // (id, pointer type)
+    std::map<std::uint32_t, bool> structs;
+    for (std::size_t i = 5; i < spirv.size();) {
+        const std::uint32_t count = spirv[i] >> 16, op = spirv[i] & 0xffffu;
+        if (count == 0 || i + count > spirv.size()) throw fail("truncated instruction");
+        const std::uint32_t* w = &spirv[i];
+        if (op == kOpDecorate && count >= 3) {
+            if (w[2] == kBinding && count >= 4) binding[w[1]] = w[3];
+            if (w[2] == kDescriptorSet && count >= 4) set[w[1]] = w[3];
+            if (w[2] == kBufferBlock) bufferBlock[w[1]] = true;
+        } else if (op == kOpTypeImage && count >= 8) {
+            image[w[1]] = {w[3], w[7]};
+        } else if (op == kOpTypeSampledImage && count >= 3) {
+            sampledImage[w[1]] = w[2];
+        } else if (op == kOpTypeStruct) {
+            structs[w[1]] = true;
+        } else if (op == kOpTypePointer && count >= 4) {
+            pointer[w[1]] = {w[2], w[3]};
+        } else if (op == kOpVariable && count >= 4) {
+            variables.emplace_back(w[2], w[1]);
+        }
+        i += count;
+    }
+    std::vector<std::pair<std::uint32_t, VkDescriptorType>> out;
+    for (const auto& [id, type] : variables) {
+        if (!binding.count(id)) continue;
+        if (set.count(id) && set[id] != 0) throw fail("binding " + std::to_string(binding[id]) + " is not in set 0");
+        const auto p = pointer.find(type);
+        if (p == pointer.end()) throw fail("a resource whose type is not a pointer");
+        VkDescriptorType t;
+        const std::uint32_t pointee = p->second.second;
+        if (p->second.first == kStorageBuffer ||
+            (p->second.first == kUniform && structs.count(pointee) && bufferBlock.count(pointee))) {
+            t = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+        } else if (p->second.first == kUniform && structs.count(pointee)) {
+            t = VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER;
+        } else {
+            const std::uint32_t img = sampledImage.count(pointee) ? sampledImage[pointee] : pointee;
+            const auto im = image.find(img);
+            if (p->second.first != kUniformConstant || im == image.end() || im->second.first != kDimBuffer)
+                throw fail("binding " + std::to_string(binding[id]) + " is neither a buffer nor a texel buffer");
+            t = im->second.second == 2 ? VK_DESCRIPTOR_TYPE_STORAGE_TEXEL_BUFFER : VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER;
+        }
+        out.emplace_back(binding[id], t);
+    }
+    std::sort(out.begin(), out.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+    for (std::size_t i = 1; i < out.size(); ++i)
+        if (out[i].first == out[i - 1].first) throw fail("binding " + std::to_string(out[i].first) + " declared twice");
+    return out;
+}
+
+Kernel::Kernel(Context& context, std::string name, std::span<const std::uint32_t> spirv, std::uint32_t pushConstantBytes)
+    : context_(context), name_(std::move(name)), bindings_(descriptorBindings(name_, spirv)),
+      pushConstantBytes_(pushConstantBytes) {
     VkDevice dev = context.device();
     if (pushConstantBytes_ > context.info().maxPushConstantsSize)
         throw VulkanError("kernel " + name_ + ": " + std::to_string(pushConstantBytes_) +
@@ -25,14 +92,14 @@ Kernel::Kernel(Context& context, std::string name, std::span<const std::uint32_t
 
         std::vector<VkDescriptorSetLayoutBinding> layoutBindings;
         std::map<VkDescriptorType, std::uint32_t> typeCounts;
-        for (std::uint32_t i = 0; i < bindings_.size(); ++i) {
+        for (const auto& [binding, type] : bindings_) {
             VkDescriptorSetLayoutBinding b{};
-            b.binding = i;
-            b.descriptorType = bindings_[i];
+            b.binding = binding;
+            b.descriptorType = type;
             b.descriptorCount = 1;
             b.stageFlags = VK_SHADER_STAGE_COMPUTE_BIT;
             layoutBindings.push_back(b);
-            ++typeCounts[bindings_[i]];
+            ++typeCounts[type];
         }
         VkDescriptorSetLayoutCreateInfo li{VK_STRUCTURE_TYPE_DESCRIPTOR_SET_LAYOUT_CREATE_INFO};
         li.bindingCount = std::uint32_t(layoutBindings.size());
@@ -92,30 +159,27 @@ void Kernel::destroy() {
 }
 
 void Kernel::bind(std::span<const Buffer* const> buffers) {
-    if (buffers.size() != bindings_.size())
-        throw std::invalid_argument("kernel " + name_ + ": " + std::to_string(buffers.size()) + " buffers for " +
-                                    std::to_string(bindings_.size()) + " bindings");
-    std::vector<VkDescriptorBufferInfo> infos(buffers.size());
-    std::vector<VkBufferView> views(buffers.size());
+    std::vector<VkDescriptorBufferInfo> infos(bindings_.size());
+    std::vector<VkBufferView> views(bindings_.size());
     std::vector<VkWriteDescriptorSet> writes;
-    for (std::uint32_t i = 0; i < buffers.size(); ++i) {
-        if (!buffers[i] || !buffers[i]->handle())
+    for (std::size_t k = 0; k < bindings_.size(); ++k) {
+        const auto [i, type] = bindings_[k];
+        if (i >= buffers.size() || !buffers[i] || !buffers[i]->handle())
             throw std::invalid_argument("kernel " + name_ + ": binding " + std::to_string(i) + " has no buffer");
         VkWriteDescriptorSet w{VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET};
         w.dstSet = set_;
         w.dstBinding = i;
         w.descriptorCount = 1;
-        w.descriptorType = bindings_[i];
-        if (bindings_[i] == VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER ||
-            bindings_[i] == VK_DESCRIPTOR_TYPE_STORAGE_TEXEL_BUFFER) {
+        w.descriptorType = type;
+        if (type == VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER || type == VK_DESCRIPTOR_TYPE_STORAGE_TEXEL_BUFFER) {
             if (!buffers[i]->view())
                 throw std::invalid_argument("kernel " + name_ + ": binding " + std::to_string(i) +
                                             " is a texel buffer but the buffer has no texel format");
-            views[i] = buffers[i]->view();
-            w.pTexelBufferView = &views[i];
+            views[k] = buffers[i]->view();
+            w.pTexelBufferView = &views[k];
         } else {
-            infos[i] = {buffers[i]->handle(), 0, VK_WHOLE_SIZE};
-            w.pBufferInfo = &infos[i];
+            infos[k] = {buffers[i]->handle(), 0, VK_WHOLE_SIZE};
+            w.pBufferInfo = &infos[k];
         }
         writes.push_back(w);
     }

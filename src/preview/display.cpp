@@ -34,8 +34,7 @@ bool displayOrder(VkFormat format, std::uint32_t* order) {
 
 Display::Display(gpu::Context& context)
     : kernel_(context, "preview_display",
-              {kSpv_preview_display, sizeof(kSpv_preview_display) / sizeof(std::uint32_t)},
-              {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER}, sizeof(DisplayPush)) {}
+              {kSpv_preview_display, sizeof(kSpv_preview_display) / sizeof(std::uint32_t)}, sizeof(DisplayPush)) {}
 
 void Display::record(VkCommandBuffer cmd, const gpu::Buffer& accum, const gpu::Buffer& pixels,
                      const DisplayPush& push) {

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <array>
 #include <stdexcept>
 
 #include "spv/render.spv.h"
@@ -41,11 +42,6 @@ gpu::Buffer storage(gpu::Context& ctx, const std::vector<T>& items) {
     return gpu::Buffer::storage(ctx, std::span<const T>(items));
 }
 
-// Bindings 0..10 of the render kernels (render_body.glsl), in order.
-std::vector<VkDescriptorType> renderBindings() {
-    const VkDescriptorType texel = VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER, storage = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
-    return {texel, texel, storage, storage, texel, storage, storage, texel, texel, texel, storage};
-}
 
 // The render kernels (Renderer::kernel): render.comp takes any method and the AOVs; each
 // method's own kernel (render_<method>.comp) cannot take the others' branches, and is faster
@@ -223,7 +219,7 @@ gpu::Buffer Renderer::createAccumulation() const {
 gpu::Kernel& Renderer::kernel(std::size_t slot) {
     if (!kernels_[slot]) {
         const KernelSource& k = kernelSource(slot);
-        kernels_[slot] = std::make_unique<gpu::Kernel>(context_, k.name, k.spirv, renderBindings(), std::uint32_t(sizeof(RenderPush)));
+        kernels_[slot] = std::make_unique<gpu::Kernel>(context_, k.name, k.spirv, std::uint32_t(sizeof(RenderPush)));
     }
     return *kernels_[slot];
 }
@@ -247,8 +243,18 @@ double Renderer::renderPass(gpu::Buffer& accum, const RenderOptions& options, st
     const VkDeviceSize progressBytes = sizeof(ProgressHead) + pixels * sizeof(std::uint32_t);
     if (progress_.size() != progressBytes) progress_ = gpu::Buffer(context_, progressBytes, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
     RenderPush pc = makeRenderPush(scene_, options, firstSample, samples);
-    const gpu::Buffer* buffers[] = {&nodes_, &tris_, &attrs_, &materials_, &envTexels_, &envmaps_,
-                                    &accum,  &dist_, &brdfTexels_, &lobes_, &progress_};
+    std::array<const gpu::Buffer*, kRenderBindings> buffers{};
+    buffers[kBindBvhNodes] = &nodes_;
+    buffers[kBindBvhTris] = &tris_;
+    buffers[kBindAttrs] = &attrs_;
+    buffers[kBindMaterials] = &materials_;
+    buffers[kBindEnvTexels] = &envTexels_;
+    buffers[kBindEnvMaps] = &envmaps_;
+    buffers[kBindAccum] = &accum;
+    buffers[kBindDist] = &dist_;
+    buffers[kBindBrdfTexels] = &brdfTexels_;
+    buffers[kBindLobes] = &lobes_;
+    buffers[kBindProgress] = &progress_;
     gpu::Kernel& passKernel = kernel(kernelFor(options, pc));
     // lavapipe ends a shader invocation's loops after 65,535 iterations in all; the pixels that
     // ran out keep the samples they finished, and dispatching again resumes them (render_body.glsl).
