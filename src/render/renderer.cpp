@@ -46,7 +46,8 @@ gpu::Buffer storage(gpu::Context& ctx, const std::vector<T>& items) {
 // The render kernels (Renderer::kernel): render.comp takes any method and the AOVs; each
 // method's own kernel (render_<method>.comp) cannot take the others' branches, and is faster
 // for it (lavapipe runs both sides of every branch); render_srbf.comp holds srbf's products
-// technique.
+// technique. The method is a #define in each file rather than a specialization constant of one:
+// lavapipe ran the specialized pipelines slower (README, "Kernels").
 struct KernelSource {
     const char* name;
     std::span<const std::uint32_t> spirv;
