@@ -837,3 +837,53 @@ TEST(Cli, RenderBadInputsFailWithoutOutput) {
     expectFails({"render", scene.string(), "--out", (dir / "x.png").string()}, {".exr"});
     expectFails({"render", scene.string(), "--out", out.string(), "--device", "no-such-device"}, {"no-such-device"});
 }
+
+TEST(Cli, SceneLobeFilesAreUsedOnlyForTheInputsTheyWereFittedTo) {
+    // An env map's "lobes" (a file of `srbf fit env`) and a measured material's (`srbf fit brdf`)
+    // replace the fits of --method srbf; a file fitted to another map or table is an error naming
+    // it, with no output.
+    const fs::path dir = scratch();
+    const fs::path scenes(SRBF_SCENES);
+    const fs::path grace = scenes / "envmaps" / "grace.hdr", uffizi = scenes / "envmaps" / "uffizi.hdr";
+    const fs::path krylon = scenes / "brdf" / "krylon_blue.brdf", cayman = scenes / "brdf" / "cayman.brdf";
+    for (const auto& [map, out] : {std::pair{grace, "grace.lobes"}, std::pair{uffizi, "uffizi.lobes"}})
+        ASSERT_EQ(runSrbf({"fit", "env", map.string(), "--lobes", "3", "--out", (dir / out).string()}, dir).rc, 0);
+    const Result fit = runSrbf({"fit", "brdf", krylon.string(), "--bins", "2", "--lobes", "1", "--out",
+                                (dir / "krylon.lobes").string()},
+                               dir);
+    ASSERT_EQ(fit.rc, 0) << fit.err;
+    auto scene = [&](const fs::path& map, const std::string& envLobes, const fs::path& brdf) {
+        const std::string text = R"({
+  "camera": {"eye": [0, 0.5, 3], "target": [0, 0, 0], "fov_y": 40, "width": 24, "height": 16},
+  "envmaps": [{"file": ")" + map.string() + R"(", "lobes": ")" + envLobes + R"("}],
+  "materials": {"m": {"type": "measured", "file": ")" + brdf.string() + R"(", "lobes": "krylon.lobes"}},
+  "objects": [{"sphere": {"radius": 0.8, "subdivisions": 2}, "material": "m"}]
+})";
+        writeText(dir / "scene.json", text);
+        return (dir / "scene.json").string();
+    };
+    const fs::path out = dir / "o.exr";
+    const std::vector<std::string> flags = {"--method", "srbf", "--spp", "2", "--no-png", "--no-cache", "--out", out.string()};
+    auto render = [&](const std::string& s) {
+        std::vector<std::string> args = {"render", s};
+        args.insert(args.end(), flags.begin(), flags.end());
+        return runSrbf(args, dir);
+    };
+    Result r = render(scene(grace, "grace.lobes", krylon));
+    ASSERT_EQ(r.rc, 0) << r.err;
+    EXPECT_NE(r.out.find("3 env lobes from " + (dir / "grace.lobes").string()), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("2 x 1 BRDF lobes from " + (dir / "krylon.lobes").string()), std::string::npos) << r.out;
+    EXPECT_EQ(r.out.find("fitting"), std::string::npos) << r.out;
+    EXPECT_TRUE(fs::exists(out));
+    fs::remove(out);
+    // (The scene's summary is printed before the lobe files are checked against the decoded inputs.)
+    auto failsNaming = [&](const Result& res, const fs::path& file, const std::string& why) {
+        EXPECT_NE(res.rc, 0);
+        EXPECT_EQ(res.err.rfind("srbf: error: " + file.string(), 0), 0u) << res.err;
+        EXPECT_NE(res.err.find(why), std::string::npos) << res.err;
+        EXPECT_FALSE(fs::exists(out));
+    };
+    failsNaming(render(scene(grace, "uffizi.lobes", krylon)), dir / "uffizi.lobes", "fitted to another map");
+    failsNaming(render(scene(grace, "grace.lobes", cayman)), dir / "krylon.lobes", "fitted to another BRDF");
+    expectFailsNaming(render(scene(grace, "missing.lobes", krylon)), dir / "missing.lobes");
+}

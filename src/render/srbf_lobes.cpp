@@ -63,6 +63,17 @@ void writeCacheEntry(const std::filesystem::path& dir, const std::function<void(
 // The cache key hashes the decoded map (what the fit sees), so the file is not read again.
 std::vector<fit::EnvLobe> envLobes(const scene::EnvMap& e, const io::Image& map, const SrbfFitSettings& s,
                                    const std::filesystem::path& dir) {
+    if (!e.lobes.empty()) {  // the scene names a lobe file of `srbf fit env`: it must be of this map
+        const fit::EnvLobeFile f = fit::readEnvLobeFile(e.lobes);
+        if (f.inputWidth != map.width || f.inputHeight != map.height || f.inputHash != fit::hashImage(map))
+            throw std::runtime_error(e.lobes.string() + ": fitted to another map (" + std::to_string(f.inputWidth) + "x" +
+                                     std::to_string(f.inputHeight) + ", input_hash " + fit::formatHex64(f.inputHash) +
+                                     ") than " + e.file.string() + " (" + std::to_string(map.width) + "x" +
+                                     std::to_string(map.height) + ", " + fit::formatHex64(fit::hashImage(map)) + ")");
+        std::printf("srbf: %s: %zu env lobes from %s (the scene's; --env-lobes does not apply), relative error %.4f\n",
+                    e.file.string().c_str(), f.lobes.size(), e.lobes.string().c_str(), f.relativeError);
+        return f.lobes;
+    }
     std::ostringstream settings;
     settings << "env v3 lobes=" << s.envLobes << " max_error=" << s.envMaxError;
     const std::filesystem::path file = dir / ("env-" + key(fit::hashImage(map), settings.str()) + ".lobes");
@@ -96,6 +107,18 @@ std::vector<fit::EnvLobe> envLobes(const scene::EnvMap& e, const io::Image& map,
 // `table`: the measured material's table as already loaded (nullptr for Lambert).
 std::vector<fit::BrdfBinFit> brdfLobes(const scene::Material& m, const io::BrdfTable* table, const SrbfFitSettings& s,
                                        const std::filesystem::path& dir) {
+    if (!m.lobes.empty()) {  // the scene names a lobe file of `srbf fit brdf`: it must be of this table
+        const fit::BrdfLobeFile f = fit::readBrdfLobeFile(m.lobes);
+        const std::uint64_t hash = fit::hashBrdfTable(table ? *table : fit::loadBrdfInput(m.file.string()));
+        if (f.inputHash != hash)
+            throw std::runtime_error(m.lobes.string() + ": fitted to another BRDF (" + f.inputSource + ", input_hash " +
+                                     fit::formatHex64(f.inputHash) + ") than material " + m.name + "'s " + m.file.string() +
+                                     " (" + fit::formatHex64(hash) + ")");
+        std::printf("srbf: material %s: %d x %d BRDF lobes from %s (the scene's; --brdf-lobes and --brdf-bins do not "
+                    "apply), relative error %.4f\n",
+                    m.name.c_str(), f.layout.bins, f.lobes, m.lobes.string().c_str(), f.relativeError);
+        return f.bins;
+    }
     std::ostringstream settings;
     settings << "brdf v2 lobes=" << s.brdfLobes << " bins=" << s.brdfBins;
     std::string spec;

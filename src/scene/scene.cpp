@@ -326,9 +326,10 @@ private:
             const std::string p = indexPath(path, i);
             const json& e = j[i];
             requireType(e, p, json::value_t::object, "an object");
-            checkKeys(e, p, {"file", "rotation", "scale"});
+            checkKeys(e, p, {"file", "rotation", "scale", "lobes"});
             EnvMap env;
             env.file = file(required(e, p, "file"), keyPath(p, "file"));
+            if (const json* l = optional(e, "lobes")) env.lobes = file(*l, keyPath(p, "lobes"));
             if (const json* r = optional(e, "rotation")) {
                 const std::string rp = keyPath(p, "rotation");
                 glm::dvec3 deg(0.0);
@@ -364,9 +365,10 @@ private:
                     mat.albedo = glm::vec3(albedo);
                 }
             } else if (type == "measured") {
-                checkKeys(m, p, {"type", "file"});
+                checkKeys(m, p, {"type", "file", "lobes"});
                 mat.type = Material::Type::Measured;
                 mat.file = file(required(m, p, "file"), keyPath(p, "file"));
+                if (const json* l = optional(m, "lobes")) mat.lobes = file(*l, keyPath(p, "lobes"));
             } else {
                 fail(tp, "unknown material type \"" + excerpt(type) + "\" (known: lambert, measured)");
             }

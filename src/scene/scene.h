@@ -31,6 +31,7 @@ struct EnvMap {
     std::filesystem::path file;       // resolved (absolute or relative to the working directory)
     glm::mat3 rotation{1.0f};         // world direction = rotation * map direction
     float scale = 1.0f;               // radiance multiplier
+    std::filesystem::path lobes;      // optional: its SRBF lobes, a file of `srbf fit env` (resolved)
 };
 
 struct Material {
@@ -39,6 +40,7 @@ struct Material {
     Type type = Type::Lambert;
     glm::vec3 albedo{0.8f};           // Lambert
     std::filesystem::path file;       // Measured: a .brdf (Cornell) or .binary (MERL) file, resolved
+    std::filesystem::path lobes;      // Measured, optional: its SRBF lobes, a file of `srbf fit brdf` (resolved)
 };
 
 struct Mesh {
