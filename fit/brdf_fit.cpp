@@ -84,7 +84,7 @@ struct EvalOut {
 // E = sum dOmega |model - D|^2 and, on request, its analytic derivatives. With
 // s = oneMinusDot(w, xi) = |w - xi|^2 / 2 and k = sgKernel = exp(-lambda s):
 //   dk/dxi = lambda k (w - xi),   dk/dlambda = -s k,   d model / d rgb = k.
-void evaluate(const Target& t, const std::vector<BrdfLobe>& lobes, unsigned flags, int threads, EvalOut& out) {
+void evaluate(const Target& t, const std::vector<SrbfLobe>& lobes, unsigned flags, int threads, EvalOut& out) {
     const std::size_t m = lobes.size();
     const std::size_t n = t.grid.size();
     std::vector<EvalOut> part(static_cast<std::size_t>(threads));
@@ -97,7 +97,7 @@ void evaluate(const Target& t, const std::vector<BrdfLobe>& lobes, unsigned flag
             const glm::vec3 w = t.grid.dir[i];
             glm::vec3 model(0.0f);
             for (std::size_t j = 0; j < m; ++j) {
-                const BrdfLobe& l = lobes[j];
+                const SrbfLobe& l = lobes[j];
                 s[j] = oneMinusDot(w, l.axis);
                 k[j] = l.sharpness * s[j] > kCutoff ? 0.0f : sgKernel(l.axis, l.sharpness, w);
                 model += l.rgb * k[j];
@@ -108,7 +108,7 @@ void evaluate(const Target& t, const std::vector<BrdfLobe>& lobes, unsigned flag
             if (!flags) continue;
             for (std::size_t j = 0; j < m; ++j) {
                 if (k[j] == 0.0f) continue;
-                const BrdfLobe& l = lobes[j];
+                const SrbfLobe& l = lobes[j];
                 const double kj = k[j];
                 const double q = 2.0 * dw * glm::dot(r, glm::dvec3(l.rgb)) * kj;
                 if (flags & kGradAxis) o.gradAxis[j] += (q * double(l.sharpness)) * glm::dvec3(w - l.axis);
@@ -129,7 +129,7 @@ void evaluate(const Target& t, const std::vector<BrdfLobe>& lobes, unsigned flag
     for (const auto& p : part) out.add(p);
 }
 
-double evaluateError(const Target& t, const std::vector<BrdfLobe>& lobes, int threads) {
+double evaluateError(const Target& t, const std::vector<SrbfLobe>& lobes, int threads) {
     EvalOut o;
     evaluate(t, lobes, 0u, threads, o);
     return o.error;
@@ -139,7 +139,7 @@ constexpr double kStageDelta = 1e-10;  // stageParam's stopping decrease
 
 // Stage 1: the centres. Variables: the unnormalised axes v = (x, z) in the plane of
 // incidence (xi = v / |v|, y = 0: see brdf_fit.h on the mirror symmetry), scaled.
-void optimizeCenters(const Target& t, std::vector<BrdfLobe>& lobes, int iterations, int threads) {
+void optimizeCenters(const Target& t, std::vector<SrbfLobe>& lobes, int iterations, int threads) {
     const std::size_t m = lobes.size();
     EvalOut out;
     evaluate(t, lobes, kDiag, threads, out);
@@ -151,7 +151,7 @@ void optimizeCenters(const Target& t, std::vector<BrdfLobe>& lobes, int iteratio
         x[Eigen::Index(2 * j)] = s[j] * double(lobes[j].axis.x);
         x[Eigen::Index(2 * j) + 1] = s[j] * double(lobes[j].axis.z);
     }
-    std::vector<BrdfLobe> trial = lobes;
+    std::vector<SrbfLobe> trial = lobes;
     std::vector<glm::dvec3> unit(m);
     std::vector<double> len(m);
     auto setAxes = [&](const Vec& v) {
@@ -191,7 +191,7 @@ void optimizeCenters(const Target& t, std::vector<BrdfLobe>& lobes, int iteratio
 
 // Stage 2: ln lambda in [ln lambda_min, ln lambda_max] and rgb >= 0 together (a sharper
 // lobe needs a larger coefficient to keep its energy, so they move together).
-void optimizeSharpnessAndCoefficients(const Target& t, std::vector<BrdfLobe>& lobes, float lambdaMin,
+void optimizeSharpnessAndCoefficients(const Target& t, std::vector<SrbfLobe>& lobes, float lambdaMin,
                                       float lambdaMax, int iterations, int threads) {
     const std::size_t m = lobes.size();
     EvalOut out;
@@ -214,7 +214,7 @@ void optimizeSharpnessAndCoefficients(const Target& t, std::vector<BrdfLobe>& lo
             ub[i + 1 + c] = std::numeric_limits<double>::infinity();
         }
     }
-    std::vector<BrdfLobe> trial = lobes;
+    std::vector<SrbfLobe> trial = lobes;
     auto set = [&](const Vec& v) {
         for (std::size_t j = 0; j < m; ++j) {
             const Eigen::Index i = Eigen::Index(4 * j);
@@ -243,7 +243,7 @@ void optimizeSharpnessAndCoefficients(const Target& t, std::vector<BrdfLobe>& lo
 // The exact coefficients: E is quadratic in them, so one pass builds the Gram matrix
 // G_ij = sum dOmega k_i k_j and B_ic = sum dOmega k_i D_c, then NNLS per channel. Kept only
 // if it does not raise the error (it cannot, up to round-off).
-void optimizeCoefficients(const Target& t, std::vector<BrdfLobe>& lobes, int threads) {
+void optimizeCoefficients(const Target& t, std::vector<SrbfLobe>& lobes, int threads) {
     const std::size_t m = lobes.size();
     const Eigen::Index M = Eigen::Index(m);
     const std::size_t n = t.grid.size();
@@ -257,7 +257,7 @@ void optimizeCoefficients(const Target& t, std::vector<BrdfLobe>& lobes, int thr
         for (std::size_t i = b; i < e; ++i) {
             const glm::vec3 w = t.grid.dir[i];
             for (std::size_t j = 0; j < m; ++j) {
-                const BrdfLobe& l = lobes[j];
+                const SrbfLobe& l = lobes[j];
                 k[Eigen::Index(j)] =
                     l.sharpness * oneMinusDot(w, l.axis) > kCutoff ? 0.0 : double(sgKernel(l.axis, l.sharpness, w));
             }
@@ -279,7 +279,7 @@ void optimizeCoefficients(const Target& t, std::vector<BrdfLobe>& lobes, int thr
     for (Eigen::Index i = 0; i < M; ++i)
         for (Eigen::Index j = 0; j < M; ++j)
             Gs(i, j) = (dg[i] > 0 && dg[j] > 0) ? G(i, j) / (dg[i] * dg[j]) : (i == j ? 1.0 : 0.0);
-    std::vector<BrdfLobe> trial = lobes;
+    std::vector<SrbfLobe> trial = lobes;
     for (int c = 0; c < 3; ++c) {
         Vec bc(M);
         for (Eigen::Index j = 0; j < M; ++j) bc[j] = dg[j] > 0 ? B(j, c) / dg[j] : 0.0;
@@ -302,7 +302,7 @@ glm::vec3 inPlane(glm::vec3 w) {
 // with the sharpness from a log-spaced set and rgb >= 0 by projection, as the pair that
 // removes the most squared error; subtract it and repeat. A lobe that removes nothing (no
 // positive residual left) is added with rgb = 0 so the count is always `target`.
-void greedyAdd(const Target& t, std::vector<BrdfLobe>& lobes, int target, float lambdaMin, float lambdaMax,
+void greedyAdd(const Target& t, std::vector<SrbfLobe>& lobes, int target, float lambdaMin, float lambdaMax,
                const glm::vec3* mirror) {
     const std::size_t n = t.grid.size();
     std::vector<glm::vec3> residual(n);
@@ -313,7 +313,7 @@ void greedyAdd(const Target& t, std::vector<BrdfLobe>& lobes, int target, float 
         const double u = double(c) / (kCandidates - 1);
         cand.push_back(float(std::exp(std::log(double(lambdaMin)) * (1 - u) + std::log(double(lambdaMax)) * u)));
     }
-    auto bestFor = [&](glm::vec3 axis, double& gain, BrdfLobe& lobe) {
+    auto bestFor = [&](glm::vec3 axis, double& gain, SrbfLobe& lobe) {
         gain = 0;
         for (float lam : cand) {
             glm::dvec3 kr(0.0);
@@ -346,7 +346,7 @@ void greedyAdd(const Target& t, std::vector<BrdfLobe>& lobes, int target, float 
                 peak = i;
             }
         }
-        BrdfLobe l;
+        SrbfLobe l;
         l.axis = mirror ? *mirror : glm::vec3(0.0f, 0.0f, 1.0f);
         l.sharpness = std::clamp(1.0f, lambdaMin, lambdaMax);
         l.rgb = glm::vec3(0.0f);
@@ -354,7 +354,7 @@ void greedyAdd(const Target& t, std::vector<BrdfLobe>& lobes, int target, float 
         if (peakValue > 0.0f) bestFor(inPlane(t.grid.dir[peak]), gain, l);
         if (mirror && lobes.empty()) {
             double g2 = 0;
-            BrdfLobe l2 = l;
+            SrbfLobe l2 = l;
             bestFor(*mirror, g2, l2);
             if (g2 > gain) {
                 gain = g2;
@@ -620,7 +620,7 @@ void validateOptions(const BrdfFitOptions& o) {
 }
 
 LobeFitResult fitHemisphereLobes(const HemisphereGrid& grid, std::span<const glm::vec3> target,
-                                 const BrdfFitOptions& options, const std::vector<BrdfLobe>* warm, glm::vec3 mirror) {
+                                 const BrdfFitOptions& options, const std::vector<SrbfLobe>* warm, glm::vec3 mirror) {
     validateOptions(options);
     if (target.size() != grid.size()) throw std::runtime_error("fitHemisphereLobes: target does not match the grid");
     BrdfFitOptions o = options;
@@ -631,7 +631,7 @@ LobeFitResult fitHemisphereLobes(const HemisphereGrid& grid, std::span<const glm
 
     mirror = inPlane(mirror);
     LobeFitResult res;
-    std::vector<BrdfLobe>& lobes = res.lobes;
+    std::vector<SrbfLobe>& lobes = res.lobes;
     if (warm) {
         lobes = *warm;
         if (int(lobes.size()) > o.lobes) lobes.resize(std::size_t(o.lobes));
@@ -641,12 +641,12 @@ LobeFitResult fitHemisphereLobes(const HemisphereGrid& grid, std::span<const glm
         }
         optimizeCoefficients(t, lobes, o.threads);
         // Re-seed lobes that died (rgb = 0) on the residual of the living ones.
-        std::vector<BrdfLobe> alive;
+        std::vector<SrbfLobe> alive;
         for (const auto& l : lobes)
             if (l.rgb.x + l.rgb.y + l.rgb.z > 0) alive.push_back(l);
         if (alive.size() < std::size_t(o.lobes)) {
             const double before = evaluateError(t, lobes, o.threads);
-            std::vector<BrdfLobe> seeded = alive;
+            std::vector<SrbfLobe> seeded = alive;
             greedyAdd(t, seeded, o.lobes, o.lambdaMin, o.lambdaMax, alive.empty() ? &mirror : nullptr);
             optimizeCoefficients(t, seeded, o.threads);
             if (evaluateError(t, seeded, o.threads) <= before) lobes = std::move(seeded);
@@ -658,7 +658,7 @@ LobeFitResult fitHemisphereLobes(const HemisphereGrid& grid, std::span<const glm
     double e = evaluateError(t, lobes, o.threads);
     res.initRelativeError = relative(e, t.norm2);
     for (int round = 1; round <= o.maxRounds && e > 0; ++round) {
-        const std::vector<BrdfLobe> before = lobes;
+        const std::vector<SrbfLobe> before = lobes;
         optimizeCenters(t, lobes, o.stageIterations, o.threads);
         optimizeSharpnessAndCoefficients(t, lobes, o.lambdaMin, o.lambdaMax, o.stageIterations, o.threads);
         optimizeCoefficients(t, lobes, o.threads);
@@ -682,7 +682,7 @@ BrdfFitResult fitBrdf(const BrdfFitData& data, const BrdfFitOptions& options) {
     const auto start = Clock::now();
     BrdfFitResult res;
     res.lambdaMax = std::max(options.lambdaMin * 1.0001f, std::min(options.lambdaMax, hemisphereLambdaCap(data.grid)));
-    const std::vector<BrdfLobe>* warm = nullptr;
+    const std::vector<SrbfLobe>* warm = nullptr;
     for (int b = 0; b < data.layout.bins; ++b) {
         const glm::vec3 wo = data.wo[std::size_t(b)];
         const glm::vec3 mirror(-wo.x, -wo.y, wo.z);
@@ -703,7 +703,7 @@ BrdfFitResult fitBrdf(const BrdfFitData& data, const BrdfFitOptions& options) {
     return res;
 }
 
-glm::vec3 evalBrdfLobes(const std::vector<BrdfLobe>& lobes, glm::vec3 wi) {
+glm::vec3 evalBrdfLobes(const std::vector<SrbfLobe>& lobes, glm::vec3 wi) {
     glm::vec3 sum(0.0f);
     for (const auto& l : lobes) sum += l.rgb * sgKernel(l.axis, l.sharpness, wi);
     return sum;
@@ -753,7 +753,7 @@ std::uint64_t hashBrdfTable(const io::BrdfTable& table) {
 }
 
 double detail::hemisphereSquaredError(const HemisphereGrid& grid, std::span<const glm::vec3> target,
-                                      const std::vector<BrdfLobe>& lobes, std::vector<glm::dvec3>* gradAxis,
+                                      const std::vector<SrbfLobe>& lobes, std::vector<glm::dvec3>* gradAxis,
                                       std::vector<double>* gradSharpness, std::vector<glm::dvec3>* gradRgb,
                                       int threads) {
     Target t{grid, target, 0.0};

@@ -40,16 +40,12 @@
 
 #include <glm/glm.hpp>
 
+#include "fit/srbf_lobe.h"
 #include "io/brdf.h"
 
 namespace srbf::fit {
 
 // One lobe in the local frame of its bin: rgb * exp(sharpness * (dot(wi, axis) - 1)).
-struct BrdfLobe {
-    glm::vec3 axis{0.0f, 0.0f, 1.0f};
-    float sharpness = 1.0f;
-    glm::vec3 rgb{0.0f};
-};
 
 struct BrdfBinLayout {
     int bins = 32;        // theta_o bins, uniform in theta_o over [0, pi/2)
@@ -159,7 +155,7 @@ inline constexpr int kMaxBrdfLobes = 64;
 void validateOptions(const BrdfFitOptions& options);
 
 struct LobeFitResult {
-    std::vector<BrdfLobe> lobes;  // exactly options.lobes (unused ones have rgb = 0)
+    std::vector<SrbfLobe> lobes;  // exactly options.lobes (unused ones have rgb = 0)
     double relativeError = 0;     // sqrt(E / sum dOmega |D|^2) on the grid
     double initRelativeError = 0; // after the initial guess (or warm start) and its NNLS
     int rounds = 0;
@@ -168,12 +164,12 @@ struct LobeFitResult {
 // One target on the (mirror-folded) grid; lobe axes stay in the plane y = 0. `warm`: start from these lobes (any count; trimmed or
 // extended by the pursuit to options.lobes). `mirror`: the first pursuit axis candidate.
 LobeFitResult fitHemisphereLobes(const HemisphereGrid& grid, std::span<const glm::vec3> target,
-                                 const BrdfFitOptions& options, const std::vector<BrdfLobe>* warm,
+                                 const BrdfFitOptions& options, const std::vector<SrbfLobe>* warm,
                                  glm::vec3 mirror = glm::vec3(0.0f, 0.0f, 1.0f));
 
 struct BrdfBinFit {
     double thetaO = 0;
-    std::vector<BrdfLobe> lobes;
+    std::vector<SrbfLobe> lobes;
     double relativeError = 0;
     int rounds = 0;
 };
@@ -190,7 +186,7 @@ struct BrdfFitResult {
 BrdfFitResult fitBrdf(const BrdfFitData& data, const BrdfFitOptions& options);
 
 // The lobes' sum at wi (the same sgKernel as the fit).
-glm::vec3 evalBrdfLobes(const std::vector<BrdfLobe>& lobes, glm::vec3 wi);
+glm::vec3 evalBrdfLobes(const std::vector<SrbfLobe>& lobes, glm::vec3 wi);
 
 // The relative error of a whole fit (bins of `fit` must match `data`'s layout).
 double brdfLobesRelativeError(const BrdfFitData& data, const std::vector<BrdfBinFit>& fit, int threads = 2);
@@ -207,7 +203,7 @@ namespace detail {
 // E = sum dOmega |model - D|^2 on the grid and its analytic derivatives (dE/d axis in R^3,
 // before the projection on the tangent plane, and dE/d sharpness, dE/d rgb). For the tests.
 double hemisphereSquaredError(const HemisphereGrid& grid, std::span<const glm::vec3> target,
-                              const std::vector<BrdfLobe>& lobes, std::vector<glm::dvec3>* gradAxis,
+                              const std::vector<SrbfLobe>& lobes, std::vector<glm::dvec3>* gradAxis,
                               std::vector<double>* gradSharpness, std::vector<glm::dvec3>* gradRgb,
                               int threads = 2);
 }  // namespace detail

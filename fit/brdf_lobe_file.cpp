@@ -154,7 +154,7 @@ BrdfLobeFile readBrdfLobes(std::istream& in, const std::string& name) {
                            std::to_string(j) + " lobes");
                 p.fail(which + ": expected 7 numbers (axis xyz, sharpness, rgb), got " + std::to_string(t.size()));
             }
-            bin.lobes.push_back(p.lobe<BrdfLobe>(t, which, f.lambdaMin, f.lambdaMax));
+            bin.lobes.push_back(p.lobe<SrbfLobe>(t, which, f.lambdaMin, f.lambdaMax));
         }
         f.bins.push_back(std::move(bin));
     }

@@ -98,10 +98,10 @@ Grid makeGrid(const io::Image& map) {
 
 
 // For each row, the lobes that can reach it (|theta_row - theta_axis| within the cutoff radius).
-std::vector<std::vector<int>> activeRows(const Grid& g, const std::vector<EnvLobe>& lobes) {
+std::vector<std::vector<int>> activeRows(const Grid& g, const std::vector<SrbfLobe>& lobes) {
     std::vector<std::vector<int>> rows(std::size_t(g.height));
     for (int j = 0; j < int(lobes.size()); ++j) {
-        const EnvLobe& l = lobes[std::size_t(j)];
+        const SrbfLobe& l = lobes[std::size_t(j)];
         const float sMax = kCutoff / std::max(l.sharpness, 1e-30f);
         if (sMax >= 2.0f) {
             for (auto& r : rows) r.push_back(j);
@@ -125,11 +125,11 @@ struct Span {
     int count;
 };
 
-std::vector<std::vector<Span>> rowSpans(const Grid& g, const std::vector<EnvLobe>& lobes) {
+std::vector<std::vector<Span>> rowSpans(const Grid& g, const std::vector<SrbfLobe>& lobes) {
     std::vector<std::vector<Span>> rows(std::size_t(g.height));
     const double toX = double(g.width) / (2.0 * double(kPi));
     for (int j = 0; j < int(lobes.size()); ++j) {
-        const EnvLobe& l = lobes[std::size_t(j)];
+        const SrbfLobe& l = lobes[std::size_t(j)];
         const double sMax = double(kCutoff) / std::max(double(l.sharpness), 1e-30);
         if (sMax >= 2.0) {
             for (auto& r : rows) r.push_back({j, 0, g.width});
@@ -200,7 +200,7 @@ struct EvalOut {
 // E = sum dOmega |model - D|^2 and, on request, its analytic derivatives. The lobe values
 // are sgKernel's; with s = oneMinusDot(w, xi) = |w - xi|^2 / 2 and k = exp(-lambda s):
 //   dk/dxi = lambda k (w - xi),   dk/dlambda = -s k.
-void evaluate(const Grid& g, const std::vector<EnvLobe>& lobes, unsigned flags, int threads, EvalOut& out) {
+void evaluate(const Grid& g, const std::vector<SrbfLobe>& lobes, unsigned flags, int threads, EvalOut& out) {
     const std::size_t m = lobes.size();
     const auto spans = rowSpans(g, lobes);
     std::vector<EvalOut> part(static_cast<std::size_t>(threads));
@@ -224,7 +224,7 @@ void evaluate(const Grid& g, const std::vector<EnvLobe>& lobes, unsigned flags, 
             // Pass 1, lobe by lobe over the texels each can reach: the model.
             std::size_t off = 0;
             for (const Span& sp : row) {
-                const EnvLobe& l = lobes[std::size_t(sp.lobe)];
+                const SrbfLobe& l = lobes[std::size_t(sp.lobe)];
                 int x = sp.x0;
                 for (int i = 0; i < sp.count; ++i, ++x) {
                     if (x == g.width) x = 0;
@@ -252,7 +252,7 @@ void evaluate(const Grid& g, const std::vector<EnvLobe>& lobes, unsigned flags, 
             off = 0;
             for (const Span& sp : row) {
                 const std::size_t j = std::size_t(sp.lobe);
-                const EnvLobe& l = lobes[j];
+                const SrbfLobe& l = lobes[j];
                 const glm::dvec3 rgb(l.rgb);
                 const double lam = l.sharpness;
                 const double c2 = glm::dot(rgb, rgb);
@@ -292,7 +292,7 @@ void evaluate(const Grid& g, const std::vector<EnvLobe>& lobes, unsigned flags, 
     for (const auto& p : part) out.add(p);
 }
 
-double evaluateError(const Grid& g, const std::vector<EnvLobe>& lobes, int threads) {
+double evaluateError(const Grid& g, const std::vector<SrbfLobe>& lobes, int threads) {
     EvalOut out;
     evaluate(g, lobes, 0u, threads, out);
     return out.error;
@@ -357,7 +357,7 @@ struct Bounds {
 // Stage 1 of a round: the centres, with bandwidths and coefficients held. Variables are the
 // unnormalised axes v (xi = v / |v|), scaled by the square root of the Gauss-Newton diagonal
 // so that a bright sun lobe and a dim sky lobe are equally well conditioned.
-void optimizeCenters(const Grid& g, std::vector<EnvLobe>& lobes, int iterations, int threads) {
+void optimizeCenters(const Grid& g, std::vector<SrbfLobe>& lobes, int iterations, int threads) {
     const std::size_t m = lobes.size();
     if (m == 0) return;
     EvalOut out;
@@ -368,7 +368,7 @@ void optimizeCenters(const Grid& g, std::vector<EnvLobe>& lobes, int iterations,
     Vec x(3 * Eigen::Index(m));
     for (std::size_t j = 0; j < m; ++j)
         for (int c = 0; c < 3; ++c) x[Eigen::Index(3 * j) + c] = s[j] * double(lobes[j].axis[c]);
-    std::vector<EnvLobe> trial = lobes;
+    std::vector<SrbfLobe> trial = lobes;
     auto setAxes = [&](const Vec& v, std::vector<glm::dvec3>* unit, std::vector<double>* len) {
         for (std::size_t j = 0; j < m; ++j) {
             glm::dvec3 a(v[Eigen::Index(3 * j)], v[Eigen::Index(3 * j) + 1], v[Eigen::Index(3 * j) + 2]);
@@ -410,7 +410,7 @@ void optimizeCenters(const Grid& g, std::vector<EnvLobe>& lobes, int iterations,
 
 // Each lobe's sharpness cap where its axis is now (Bounds::cap), with the sharpness clamped
 // into [bounds.lo, cap].
-std::vector<float> clampSharpnessToCaps(const Grid& g, std::vector<EnvLobe>& lobes, const Bounds& bounds) {
+std::vector<float> clampSharpnessToCaps(const Grid& g, std::vector<SrbfLobe>& lobes, const Bounds& bounds) {
     std::vector<float> cap(lobes.size());
     for (std::size_t j = 0; j < lobes.size(); ++j) {
         cap[j] = bounds.cap(g, lobes[j].axis);
@@ -422,7 +422,7 @@ std::vector<float> clampSharpnessToCaps(const Grid& g, std::vector<EnvLobe>& lob
 // Stage 2: the bandwidths and the coefficients together, as ln lambda in [ln lambda_min,
 // ln lambda_max] and rgb >= 0 (a sharper lobe needs a larger coefficient to keep its energy,
 // so the two move together), with the same Gauss-Newton scaling.
-void optimizeSharpnessAndCoefficients(const Grid& g, std::vector<EnvLobe>& lobes, const Bounds& bounds,
+void optimizeSharpnessAndCoefficients(const Grid& g, std::vector<SrbfLobe>& lobes, const Bounds& bounds,
                                       int iterations, int threads) {
     const std::size_t m = lobes.size();
     if (m == 0) return;
@@ -451,7 +451,7 @@ void optimizeSharpnessAndCoefficients(const Grid& g, std::vector<EnvLobe>& lobes
             ub[i + 1 + c] = std::numeric_limits<double>::infinity();
         }
     }
-    std::vector<EnvLobe> trial = lobes;
+    std::vector<SrbfLobe> trial = lobes;
     auto set = [&](const Vec& v) {
         for (std::size_t j = 0; j < m; ++j) {
             const Eigen::Index i = Eigen::Index(4 * j);
@@ -487,7 +487,7 @@ void optimizeSharpnessAndCoefficients(const Grid& g, std::vector<EnvLobe>& lobes
 // at whatever point the round cap cut them, and M = 20 ended worse than M = 10). Each lobe's
 // sharpness is capped by its starting axis (the bound) and by where its axis is at each
 // evaluation (Bounds::cap), so that it cannot hide between texel centres.
-void optimizeJoint(const Grid& g, std::vector<EnvLobe>& lobes, const Bounds& bounds, int iterations, int threads) {
+void optimizeJoint(const Grid& g, std::vector<SrbfLobe>& lobes, const Bounds& bounds, int iterations, int threads) {
     const std::size_t m = lobes.size();
     if (m == 0) return;
     const float lambdaMin = bounds.lo;
@@ -520,7 +520,7 @@ void optimizeJoint(const Grid& g, std::vector<EnvLobe>& lobes, const Bounds& bou
             ub[i + 4 + c] = inf;
         }
     }
-    std::vector<EnvLobe> trial = lobes;
+    std::vector<SrbfLobe> trial = lobes;
     std::vector<glm::dvec3> unit(m);
     std::vector<double> len(m);
     auto set = [&](const Vec& v) {
@@ -571,7 +571,7 @@ void optimizeJoint(const Grid& g, std::vector<EnvLobe>& lobes, const Bounds& bou
 // kernels as evaluate), so one texel pass builds G and b, and L-BFGS-B with c >= 0 runs on
 // the M x M problem per channel, followed by an exact solve on the free set (a
 // projected-Newton polish) when that keeps every coefficient positive.
-void optimizeCoefficients(const Grid& g, std::vector<EnvLobe>& lobes, int threads) {
+void optimizeCoefficients(const Grid& g, std::vector<SrbfLobe>& lobes, int threads) {
     const std::size_t m = lobes.size();
     if (m == 0) return;
     StageTrace trace("coefficients");
@@ -598,7 +598,7 @@ void optimizeCoefficients(const Grid& g, std::vector<EnvLobe>& lobes, int thread
                 const glm::vec3 dir = g.dir[i];
                 a.row(filled).setZero();
                 for (int j : act) {
-                    const EnvLobe& l = lobes[std::size_t(j)];
+                    const SrbfLobe& l = lobes[std::size_t(j)];
                     if (l.sharpness * oneMinusDot(dir, l.axis) > kCutoff) continue;
                     a(filled, j) = sw * double(sgKernel(l.axis, l.sharpness, dir));
                 }
@@ -701,7 +701,7 @@ std::vector<float> sharpnessCandidates(float lambdaMin, float lambdaMax) {
 // new lobe on the brightest texel of the remaining (positive) residual, pick its sharpness
 // from a log-spaced set and its rgb >= 0 by projection, as the pair that removes the most
 // squared error; subtract it and repeat. Stops early when nothing positive remains.
-void greedyAdd(const Grid& g, std::vector<EnvLobe>& lobes, int target, const Bounds& bounds, int threads) {
+void greedyAdd(const Grid& g, std::vector<SrbfLobe>& lobes, int target, const Bounds& bounds, int threads) {
     std::vector<glm::vec3> residual(g.value.size());
     {
         // residual = D - model(lobes)
@@ -712,7 +712,7 @@ void greedyAdd(const Grid& g, std::vector<EnvLobe>& lobes, int target, const Bou
                     const std::size_t i = std::size_t(y) * std::size_t(g.width) + std::size_t(x);
                     glm::vec3 model(0.0f);
                     for (int j : rows[std::size_t(y)]) {
-                        const EnvLobe& l = lobes[std::size_t(j)];
+                        const SrbfLobe& l = lobes[std::size_t(j)];
                         if (l.sharpness * oneMinusDot(g.dir[i], l.axis) > kCutoff) continue;
                         model += l.rgb * sgKernel(l.axis, l.sharpness, g.dir[i]);
                     }
@@ -780,7 +780,7 @@ void greedyAdd(const Grid& g, std::vector<EnvLobe>& lobes, int target, const Bou
             tried[peak] = 1;
             continue;
         }
-        EnvLobe l;
+        SrbfLobe l;
         l.axis = axis;
         l.sharpness = candidates[std::size_t(bestC)];
         l.rgb = bestRgb;
@@ -789,7 +789,7 @@ void greedyAdd(const Grid& g, std::vector<EnvLobe>& lobes, int target, const Bou
         // narrower than the sharpest lobe allowed), more lobes on the same axis only duplicate
         // it, and the NNLS zeroes them (grace.hdr, M = 200: 191 of 200 lobes).
         tried[peak] = 1;
-        const std::vector<EnvLobe> one{l};
+        const std::vector<SrbfLobe> one{l};
         const auto rows = activeRows(g, one);
         parallelFor(threads, [&](int t) {
             for (int y = t; y < g.height; y += threads) {
@@ -806,8 +806,8 @@ void greedyAdd(const Grid& g, std::vector<EnvLobe>& lobes, int target, const Bou
 
 // The naive start the initial guess is measured against: a Fibonacci lattice of centres
 // with one sharpness (lobes overlap at half height between neighbours: lambda ~ 0.44 M).
-std::vector<EnvLobe> naiveStart(int count, float lambdaMin, float lambdaMax) {
-    std::vector<EnvLobe> lobes(static_cast<std::size_t>(count));
+std::vector<SrbfLobe> naiveStart(int count, float lambdaMin, float lambdaMax) {
+    std::vector<SrbfLobe> lobes(static_cast<std::size_t>(count));
     const double golden = kPi * (3.0 - std::sqrt(5.0));
     const float lam = std::clamp(0.44f * float(count), lambdaMin, lambdaMax);
     for (int i = 0; i < count; ++i) {
@@ -879,13 +879,13 @@ Bounds boundsFor(const Grid& g, const EnvFitOptions& o) {
 // coefficients, with `joint` (the last grid fitted) (2b) all three together, then the exact
 // coefficients; stops when a round lowers the squared error by
 // less than o.threshold of it, or after maxRounds. Returns the final error; `rounds` counts on.
-double runRounds(const Grid& g, std::vector<EnvLobe>& lobes, double e, const EnvFitOptions& o, int maxRounds,
+double runRounds(const Grid& g, std::vector<SrbfLobe>& lobes, double e, const EnvFitOptions& o, int maxRounds,
                  bool joint, int& rounds, Clock::time_point start) {
     for (int round = 1; round <= maxRounds && e > 0 && !lobes.empty(); ++round) {
         optimizeCenters(g, lobes, o.stageIterations, o.threads);
         optimizeSharpnessAndCoefficients(g, lobes, boundsFor(g, o), o.stageIterations, o.threads);
         if (joint) optimizeJoint(g, lobes, boundsFor(g, o), o.stageIterations, o.threads);
-        std::vector<EnvLobe> before = lobes;
+        std::vector<SrbfLobe> before = lobes;
         optimizeCoefficients(g, lobes, o.threads);
         double en = evaluateError(g, lobes, o.threads);
         if (!(en <= e)) {
@@ -909,7 +909,7 @@ double runRounds(const Grid& g, std::vector<EnvLobe>& lobes, double e, const Env
 }
 
 struct Core {
-    std::vector<EnvLobe> lobes;
+    std::vector<SrbfLobe> lobes;
     double initError = 0;
     double error = 0;
     int rounds = 0;
@@ -917,7 +917,7 @@ struct Core {
 
 // Initial guess (or warm start), then the paper's alternation until the squared error
 // improves by less than the threshold or maxRounds is reached.
-Core fitCore(const Grid& g, const EnvFitOptions& options, const std::vector<EnvLobe>* warm, int target,
+Core fitCore(const Grid& g, const EnvFitOptions& options, const std::vector<SrbfLobe>* warm, int target,
              bool lastGrid, Clock::time_point start) {
     const EnvFitOptions& o = options;
     const Bounds b = boundsFor(g, o);
@@ -948,14 +948,14 @@ Core fitCore(const Grid& g, const EnvFitOptions& options, const std::vector<EnvL
     return core;
 }
 
-void dropNegligible(const Grid& g, std::vector<EnvLobe>& lobes, double fraction, int threads) {
+void dropNegligible(const Grid& g, std::vector<SrbfLobe>& lobes, double fraction, int threads) {
     double total = 0;
     std::vector<double> energy(lobes.size());
     for (std::size_t j = 0; j < lobes.size(); ++j) {
         energy[j] = double(lobes[j].rgb.x + lobes[j].rgb.y + lobes[j].rgb.z) * sgIntegral(lobes[j].sharpness);
         total += energy[j];
     }
-    std::vector<EnvLobe> kept;
+    std::vector<SrbfLobe> kept;
     bool droppedEnergy = false;  // a dropped lobe that contributed something
     for (std::size_t j = 0; j < lobes.size(); ++j) {
         if (energy[j] > fraction * total && energy[j] > 0) kept.push_back(lobes[j]);
@@ -967,7 +967,7 @@ void dropNegligible(const Grid& g, std::vector<EnvLobe>& lobes, double fraction,
 }
 
 // Lobes the end would drop (energy at most `fraction` of the total), by index.
-std::vector<char> negligibleLobes(const std::vector<EnvLobe>& lobes, double fraction) {
+std::vector<char> negligibleLobes(const std::vector<SrbfLobe>& lobes, double fraction) {
     double total = 0;
     std::vector<double> energy(lobes.size());
     for (std::size_t j = 0; j < lobes.size(); ++j) {
@@ -979,20 +979,20 @@ std::vector<char> negligibleLobes(const std::vector<EnvLobe>& lobes, double frac
     return out;
 }
 
-std::vector<EnvLobe> withoutWeakest(const std::vector<EnvLobe>& lobes, std::size_t k);
+std::vector<SrbfLobe> withoutWeakest(const std::vector<SrbfLobe>& lobes, std::size_t k);
 
 // Before the end drops them: the lobes the fit left negligible (the NNLS zeroes lobes that
 // duplicate others) and the weakest 10 % (at least 1) are traded for pursuit lobes on the
 // residual of the finest grid, with the coefficients solved again, up to 4 times while that
 // lowers the error. Without this, scenes/envmaps/grace.hdr kept 28 of 50 lobes.
-void reseedNegligible(const Grid& g, std::vector<EnvLobe>& lobes, const EnvFitOptions& o) {
+void reseedNegligible(const Grid& g, std::vector<SrbfLobe>& lobes, const EnvFitOptions& o) {
     const Bounds b = boundsFor(g, o);
     const int count = int(lobes.size());
     double e = evaluateError(g, lobes, o.threads);
     for (int pass = 0; pass < 4 && e > 0; ++pass) {
         int negligible = 0;
         for (char n : negligibleLobes(lobes, o.dropEnergy)) negligible += n;
-        std::vector<EnvLobe> trial =
+        std::vector<SrbfLobe> trial =
             withoutWeakest(lobes, std::size_t(std::min(count, std::max({1, count / 10, negligible}))));
         const std::size_t kept = trial.size();
         greedyAdd(g, trial, count, b, o.threads);
@@ -1008,14 +1008,14 @@ void reseedNegligible(const Grid& g, std::vector<EnvLobe>& lobes, const EnvFitOp
     }
 }
 
-std::vector<EnvLobe> withoutWeakest(const std::vector<EnvLobe>& lobes, std::size_t k) {
+std::vector<SrbfLobe> withoutWeakest(const std::vector<SrbfLobe>& lobes, std::size_t k) {
     std::vector<std::pair<double, std::size_t>> e;
     for (std::size_t j = 0; j < lobes.size(); ++j)
         e.push_back({double(lobes[j].rgb.x + lobes[j].rgb.y + lobes[j].rgb.z) * sgIntegral(lobes[j].sharpness), j});
     std::sort(e.begin(), e.end());
     std::vector<char> drop(lobes.size(), 0);
     for (std::size_t i = 0; i < std::min(k, e.size()); ++i) drop[e[i].second] = 1;
-    std::vector<EnvLobe> out;
+    std::vector<SrbfLobe> out;
     for (std::size_t j = 0; j < lobes.size(); ++j)
         if (!drop[j]) out.push_back(lobes[j]);
     return out;
@@ -1029,7 +1029,7 @@ std::vector<EnvLobe> withoutWeakest(const std::vector<EnvLobe>& lobes, std::size
 // own sharp lobes); the trade is kept only if it lowers the error. The final level runs up to
 // max(refineRounds, maxRounds / 2) rounds (still stopping at the threshold): measured, the
 // sun of pedestrian_overpass was still converging there. Returns the error on g.
-double refineLevel(const Grid& g, std::vector<EnvLobe>& lobes, const EnvFitOptions& options, float previousCap,
+double refineLevel(const Grid& g, std::vector<SrbfLobe>& lobes, const EnvFitOptions& options, float previousCap,
                    bool finalLevel, int& rounds, Clock::time_point start) {
     const EnvFitOptions& o = options;
     const Bounds b = boundsFor(g, o);
@@ -1041,14 +1041,14 @@ double refineLevel(const Grid& g, std::vector<EnvLobe>& lobes, const EnvFitOptio
     int negligible = 0;
     for (char n : negligibleLobes(lobes, o.dropEnergy)) negligible += n;
     const std::size_t k = std::size_t(std::min(count, std::max({2, count / 10, negligible})));
-    std::vector<EnvLobe> traded = withoutWeakest(lobes, k);
+    std::vector<SrbfLobe> traded = withoutWeakest(lobes, k);
     const std::size_t kept = traded.size();
     greedyAdd(g, traded, count, b, o.threads);
     std::vector<char> isNew(traded.size(), 0);
     for (std::size_t j = kept; j < traded.size(); ++j) isNew[j] = 1;
     // Partition: active = sharp (relative to the previous grid) or new.
     const float sharpFrom = 0.05f * previousCap;
-    std::vector<EnvLobe> active, frozen;
+    std::vector<SrbfLobe> active, frozen;
     for (std::size_t j = 0; j < traded.size(); ++j)
         (isNew[j] || traded[j].sharpness >= sharpFrom ? active : frozen).push_back(traded[j]);
     if (active.empty()) return e;
@@ -1081,7 +1081,7 @@ double refineLevel(const Grid& g, std::vector<EnvLobe>& lobes, const EnvFitOptio
     r.norm2 = g.norm2;  // progress reports stay relative to the map
     ea = runRounds(r, active, ea, o, finalLevel ? std::max(o.refineRounds, o.maxRounds / 2) : o.refineRounds, finalLevel,
                    rounds, start);
-    std::vector<EnvLobe> merged = frozen;
+    std::vector<SrbfLobe> merged = frozen;
     merged.insert(merged.end(), active.begin(), active.end());
     const double em = evaluateError(g, merged, o.threads);
     if (em <= e) {
@@ -1091,7 +1091,7 @@ double refineLevel(const Grid& g, std::vector<EnvLobe>& lobes, const EnvFitOptio
     return e;
 }
 
-EnvFitResult runFit(const io::Image& map, const EnvFitOptions& o, const std::vector<EnvLobe>* warm) {
+EnvFitResult runFit(const io::Image& map, const EnvFitOptions& o, const std::vector<SrbfLobe>* warm) {
     validateOptions(o);
     validateEnvMap(map, "map");
     const auto start = Clock::now();
@@ -1114,7 +1114,7 @@ EnvFitResult runFit(const io::Image& map, const EnvFitOptions& o, const std::vec
         EnvFitResult res;
         res.coarseWidth = g.width;
         res.initRelativeError = relative(core.initError, g.norm2);
-        std::vector<EnvLobe> lobes = core.lobes;
+        std::vector<SrbfLobe> lobes = core.lobes;
         int rounds = core.rounds;
         const Grid* finest = &g;
         Grid fine;
@@ -1251,19 +1251,19 @@ std::uint64_t hashImage(const io::Image& map) {
     return h.value;
 }
 
-glm::vec3 evalEnvLobes(const std::vector<EnvLobe>& lobes, glm::vec3 w) {
+glm::vec3 evalEnvLobes(const std::vector<SrbfLobe>& lobes, glm::vec3 w) {
     glm::vec3 sum(0.0f);
     for (const auto& l : lobes) sum += l.rgb * sgKernel(l.axis, l.sharpness, w);
     return sum;
 }
 
-double envRelativeError(const io::Image& map, const std::vector<EnvLobe>& lobes, int threads) {
+double envRelativeError(const io::Image& map, const std::vector<SrbfLobe>& lobes, int threads) {
     validateEnvMap(map, "map");
     const Grid g = makeGrid(map);
     return relative(evaluateError(g, lobes, std::max(1, threads)), g.norm2);
 }
 
-io::Image renderEnvLobes(const std::vector<EnvLobe>& lobes, int width, int height) {
+io::Image renderEnvLobes(const std::vector<SrbfLobe>& lobes, int width, int height) {
     io::Image img(width, height);
     for (int y = 0; y < height; ++y)
         for (int x = 0; x < width; ++x) {
@@ -1276,7 +1276,7 @@ io::Image renderEnvLobes(const std::vector<EnvLobe>& lobes, int width, int heigh
     return img;
 }
 
-double detail::envSquaredError(const io::Image& map, const std::vector<EnvLobe>& lobes,
+double detail::envSquaredError(const io::Image& map, const std::vector<SrbfLobe>& lobes,
                                std::vector<glm::dvec3>* gradAxis, std::vector<double>* gradSharpness, int threads) {
     validateEnvMap(map, "map");
     const Grid g = makeGrid(map);
@@ -1289,7 +1289,7 @@ double detail::envSquaredError(const io::Image& map, const std::vector<EnvLobe>&
 
 EnvFitResult fitEnv(const io::Image& map, const EnvFitOptions& options) { return runFit(map, options, nullptr); }
 
-EnvFitResult fitEnvFrom(const io::Image& map, const EnvFitOptions& options, const std::vector<EnvLobe>& initial) {
+EnvFitResult fitEnvFrom(const io::Image& map, const EnvFitOptions& options, const std::vector<SrbfLobe>& initial) {
     for (std::size_t j = 0; j < initial.size(); ++j) {
         const auto& l = initial[j];
         if (!(std::isfinite(l.sharpness) && l.sharpness > 0) || !(l.rgb.x >= 0 && l.rgb.y >= 0 && l.rgb.z >= 0) ||

@@ -11,16 +11,12 @@
 
 #include <glm/glm.hpp>
 
+#include "fit/srbf_lobe.h"
 #include "io/image.h"
 
 namespace srbf::fit {
 
 // One lobe: rgb * exp(sharpness * (dot(w, axis) - 1)), rgb >= 0, axis unit.
-struct EnvLobe {
-    glm::vec3 axis{0.0f, 1.0f, 0.0f};
-    float sharpness = 1.0f;
-    glm::vec3 rgb{0.0f};
-};
 
 // How the lobes start (see README): the greedy residual-peak pursuit, or a naive start
 // (Fibonacci-lattice centres, one common sharpness), both followed by the same NNLS solve.
@@ -76,7 +72,7 @@ struct EnvFitOptions {
 };
 
 struct EnvFitResult {
-    std::vector<EnvLobe> lobes;
+    std::vector<SrbfLobe> lobes;
     double relativeError = 0;     // sqrt(E / sum dOmega |D|^2) on the full map
     double fitRelativeError = 0;  // the same on the finest fitting grid
     double initRelativeError = 0; // after the initial guess, on the coarse grid
@@ -97,20 +93,20 @@ EnvFitResult fitEnv(const io::Image& map, const EnvFitOptions& options);
 // (initRelativeError, on the coarse grid) is then never above that of `initial`, nor is the
 // final error when there is a single grid (ignores options.maxError).
 EnvFitResult fitEnvFrom(const io::Image& map, const EnvFitOptions& options,
-                        const std::vector<EnvLobe>& initial);
+                        const std::vector<SrbfLobe>& initial);
 
 // The lobes' sum at a direction (the same sgKernel as the fit).
 // Halves the map (2x2 box filter weighted by solid angle, so the integral is kept) while it
 // is wider than maxWidth and both sides are even: the fit's pyramid.
 io::Image downsampleEnvMap(const io::Image& map, int maxWidth);
 
-glm::vec3 evalEnvLobes(const std::vector<EnvLobe>& lobes, glm::vec3 w);
+glm::vec3 evalEnvLobes(const std::vector<SrbfLobe>& lobes, glm::vec3 w);
 
 // sqrt(E / sum dOmega |D|^2) of `lobes` against `map` (0 for a black map fitted by nothing).
-double envRelativeError(const io::Image& map, const std::vector<EnvLobe>& lobes, int threads = 2);
+double envRelativeError(const io::Image& map, const std::vector<SrbfLobe>& lobes, int threads = 2);
 
 // The map rendered from the lobes at the texel centres of a width x height lat-long map.
-io::Image renderEnvLobes(const std::vector<EnvLobe>& lobes, int width, int height);
+io::Image renderEnvLobes(const std::vector<SrbfLobe>& lobes, int width, int height);
 
 // Rejects NaN/Inf/negative texels and empty maps, naming `what` (a file name or "map").
 void validateEnvMap(const io::Image& map, const std::string& what);
@@ -122,7 +118,7 @@ namespace detail {
 // The objective of the fit on `map` at full resolution: E = sum dOmega |model - D|^2 and, if
 // asked, its analytic derivatives dE/d axis (in R^3, before the projection on the tangent
 // plane) and dE/d sharpness. Exposed for the gradient tests.
-double envSquaredError(const io::Image& map, const std::vector<EnvLobe>& lobes, std::vector<glm::dvec3>* gradAxis,
+double envSquaredError(const io::Image& map, const std::vector<SrbfLobe>& lobes, std::vector<glm::dvec3>* gradAxis,
                        std::vector<double>* gradSharpness, int threads = 2);
 }  // namespace detail
 

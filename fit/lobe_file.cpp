@@ -110,7 +110,7 @@ EnvLobeFile readEnvLobes(std::istream& in, const std::string& name) {
             if (t[0] == "end") p.fail("lobe_count says " + std::to_string(count) + " but only " + std::to_string(f.lobes.size()) + " lobes follow");
             p.fail(which + ": expected 7 numbers (axis xyz, sharpness, rgb), got " + std::to_string(t.size()));
         }
-        f.lobes.push_back(p.lobe<EnvLobe>(t, which, f.lambdaMin, f.lambdaMax));
+        f.lobes.push_back(p.lobe<SrbfLobe>(t, which, f.lambdaMin, f.lambdaMax));
     }
     if (!p.next(t) || t.size() != 1 || t[0] != "end") p.fail("expected 'end' after " + std::to_string(count) + " lobes (more lobes than lobe_count, or a truncated file)");
     if (p.next(t)) p.fail("unexpected data after 'end'");

@@ -54,7 +54,7 @@ struct EnvLobeFile {
     int rounds = 0;
     double relativeError = 0;
     double fitRelativeError = 0;
-    std::vector<EnvLobe> lobes;
+    std::vector<SrbfLobe> lobes;
 };
 
 // Builds the file's contents from a fit.

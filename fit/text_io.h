@@ -26,7 +26,7 @@ std::string formatHex64(std::uint64_t v);
 // Whitespace-separated tokens.
 std::vector<std::string> splitTokens(const std::string& line);
 
-// One lobe's line, `axis_x axis_y axis_z sharpness r g b` (EnvLobe, BrdfLobe).
+// One lobe's line, `axis_x axis_y axis_z sharpness r g b` (SrbfLobe).
 template <class Lobe>
 void writeLobeLine(std::ostream& out, const Lobe& l) {
     out << formatShortest(l.axis.x) << ' ' << formatShortest(l.axis.y) << ' ' << formatShortest(l.axis.z) << ' '

@@ -34,13 +34,13 @@ std::string messageOf(const std::function<void()>& f) {
 
 glm::vec3 inPlaneAxis(double theta) { return glm::vec3(float(std::sin(theta)), 0.0f, float(std::cos(theta))); }
 
-std::vector<glm::vec3> lobeTarget(const HemisphereGrid& g, const std::vector<BrdfLobe>& lobes) {
+std::vector<glm::vec3> lobeTarget(const HemisphereGrid& g, const std::vector<SrbfLobe>& lobes) {
     std::vector<glm::vec3> t(g.size());
     for (std::size_t i = 0; i < g.size(); ++i) t[i] = evalBrdfLobes(lobes, g.dir[i]);
     return t;
 }
 
-double relErr(const HemisphereGrid& g, const std::vector<glm::vec3>& target, const std::vector<BrdfLobe>& lobes) {
+double relErr(const HemisphereGrid& g, const std::vector<glm::vec3>& target, const std::vector<SrbfLobe>& lobes) {
     double e = 0, n = 0;
     for (std::size_t i = 0; i < g.size(); ++i) {
         const glm::dvec3 d(target[i]), m(evalBrdfLobes(lobes, g.dir[i]));
@@ -50,7 +50,7 @@ double relErr(const HemisphereGrid& g, const std::vector<glm::vec3>& target, con
     return std::sqrt(e / n);
 }
 
-void expectSane(const std::vector<BrdfLobe>& lobes, const BrdfFitOptions& o, float lambdaMax) {
+void expectSane(const std::vector<SrbfLobe>& lobes, const BrdfFitOptions& o, float lambdaMax) {
     for (const auto& l : lobes) {
         EXPECT_GE(l.rgb.x, 0.0f);
         EXPECT_GE(l.rgb.y, 0.0f);
@@ -129,15 +129,15 @@ TEST(BrdfMetric, DomainLimitExcludesRowsAndBinsBeyondIt) {
 
 TEST(BrdfFit, AnalyticGradientsMatchFiniteDifferences) {
     const HemisphereGrid g = makeHemisphereGrid(24, 48);
-    const std::vector<BrdfLobe> truth{{inPlaneAxis(-0.4), 30.0f, {0.8f, 0.5f, 0.3f}},
+    const std::vector<SrbfLobe> truth{{inPlaneAxis(-0.4), 30.0f, {0.8f, 0.5f, 0.3f}},
                                       {inPlaneAxis(0.1), 3.0f, {0.1f, 0.2f, 0.3f}}};
     const auto target = lobeTarget(g, truth);
-    std::vector<BrdfLobe> lobes{{glm::normalize(glm::vec3(-0.35f, 0.05f, 0.9f)), 25.0f, {0.7f, 0.6f, 0.2f}},
+    std::vector<SrbfLobe> lobes{{glm::normalize(glm::vec3(-0.35f, 0.05f, 0.9f)), 25.0f, {0.7f, 0.6f, 0.2f}},
                                 {inPlaneAxis(0.2), 4.0f, {0.15f, 0.1f, 0.35f}}};
     std::vector<glm::dvec3> ga, gc;
     std::vector<double> gs;
     detail::hemisphereSquaredError(g, target, lobes, &ga, &gs, &gc, 2);
-    auto E = [&](const std::vector<BrdfLobe>& l) { return detail::hemisphereSquaredError(g, target, l, nullptr, nullptr, nullptr, 1); };
+    auto E = [&](const std::vector<SrbfLobe>& l) { return detail::hemisphereSquaredError(g, target, l, nullptr, nullptr, nullptr, 1); };
     for (std::size_t j = 0; j < lobes.size(); ++j) {
         // sharpness
         const float hs = 1e-2f * lobes[j].sharpness;
@@ -169,7 +169,7 @@ TEST(BrdfFit, AnalyticGradientsMatchFiniteDifferences) {
 
 TEST(BrdfFit, RecoversASumOfTwoLobes) {
     const HemisphereGrid g = makeHemisphereGrid(40, 80);
-    const std::vector<BrdfLobe> truth{{inPlaneAxis(-0.5), 60.0f, {0.9f, 0.7f, 0.5f}},
+    const std::vector<SrbfLobe> truth{{inPlaneAxis(-0.5), 60.0f, {0.9f, 0.7f, 0.5f}},
                                       {inPlaneAxis(0.15), 4.0f, {0.12f, 0.05f, 0.03f}}};
     const auto target = lobeTarget(g, truth);
     BrdfFitOptions o;
@@ -183,8 +183,8 @@ TEST(BrdfFit, RecoversASumOfTwoLobes) {
     EXPECT_NEAR(r.relativeError, relErr(g, target, r.lobes), 1e-6);
     expectSane(r.lobes, o, hemisphereLambdaCap(g));
     // The lobes themselves: the sharp one and the broad one.
-    const BrdfLobe& sharp = r.lobes[0].sharpness > r.lobes[1].sharpness ? r.lobes[0] : r.lobes[1];
-    const BrdfLobe& broad = r.lobes[0].sharpness > r.lobes[1].sharpness ? r.lobes[1] : r.lobes[0];
+    const SrbfLobe& sharp = r.lobes[0].sharpness > r.lobes[1].sharpness ? r.lobes[0] : r.lobes[1];
+    const SrbfLobe& broad = r.lobes[0].sharpness > r.lobes[1].sharpness ? r.lobes[1] : r.lobes[0];
     EXPECT_GT(glm::dot(sharp.axis, truth[0].axis), std::cos(0.01f));
     EXPECT_NEAR(sharp.sharpness, 60.0f, 1.0f);
     EXPECT_NEAR(broad.sharpness, 4.0f, 0.2f);
@@ -254,7 +254,7 @@ TEST(BrdfFit, WarmStartKeepsNeighbouringBinsClose) {
     BrdfFitOptions o;
     o.lobes = 3;
     const BrdfFitResult r = fitBrdf(d, o);
-    auto strongest = [](const std::vector<BrdfLobe>& l) {
+    auto strongest = [](const std::vector<SrbfLobe>& l) {
         std::size_t k = 0;
         double best = -1;
         for (std::size_t j = 0; j < l.size(); ++j) {
@@ -468,7 +468,7 @@ TEST(BrdfMeasured, BothModelsRecoverSyntheticDataOnTheMeasuredConfigurations) {
     // SRBF lobes that are reciprocal in (wi, wo) are hard to write down; each bin is fitted on
     // its own, so any per-bin lobes will do: a lobe at the mirror direction and a broad one.
     const auto srbfTruth = [](glm::dvec3 wi, glm::dvec3 wo) {
-        const std::vector<BrdfLobe> lobes = {{glm::vec3(float(-wo.x), 0.0f, float(wo.z)), 40.0f, {0.9f, 0.5f, 0.3f}},
+        const std::vector<SrbfLobe> lobes = {{glm::vec3(float(-wo.x), 0.0f, float(wo.z)), 40.0f, {0.9f, 0.5f, 0.3f}},
                                              {glm::vec3(0.0f, 0.0f, 1.0f), 2.0f, {0.05f, 0.1f, 0.2f}}};
         return glm::dvec3(evalBrdfLobes(lobes, glm::vec3(wi))) / wi.z;
     };

@@ -20,16 +20,16 @@
 namespace fs = std::filesystem;
 using srbf::fit::EnvFitOptions;
 using srbf::fit::EnvFitResult;
-using srbf::fit::EnvLobe;
+using srbf::fit::SrbfLobe;
 using srbf::io::Image;
 
 namespace {
 
-std::vector<EnvLobe> randomLobes(int count, unsigned seed, float lambdaLo = 4.0f, float lambdaHi = 150.0f) {
+std::vector<SrbfLobe> randomLobes(int count, unsigned seed, float lambdaLo = 4.0f, float lambdaHi = 150.0f) {
     std::mt19937 rng(seed);
     std::normal_distribution<float> n;
     std::uniform_real_distribution<float> u(0.0f, 1.0f);
-    std::vector<EnvLobe> lobes(static_cast<std::size_t>(count));
+    std::vector<SrbfLobe> lobes(static_cast<std::size_t>(count));
     for (auto& l : lobes) {
         l.axis = glm::normalize(glm::vec3(n(rng), n(rng), n(rng)));
         l.sharpness = lambdaLo * std::pow(lambdaHi / lambdaLo, u(rng));
@@ -293,8 +293,8 @@ TEST(EnvFit, MaxErrorIsJudgedOnTheFullMap) {
 namespace {
 
 // Sum of the integrals over the sphere of the lobes whose axis is within `radius` of `dir`.
-double lobeEnergyNear(const std::vector<EnvLobe>& lobes, glm::vec3 dir, float radius, int channel,
-                      std::vector<EnvLobe>* others = nullptr) {
+double lobeEnergyNear(const std::vector<SrbfLobe>& lobes, glm::vec3 dir, float radius, int channel,
+                      std::vector<SrbfLobe>* others = nullptr) {
     double e = 0;
     for (const auto& l : lobes) {
         if (glm::dot(l.axis, dir) >= std::cos(radius)) e += double(l.rgb[channel]) * srbf::sgIntegral(l.sharpness);
@@ -388,7 +388,7 @@ TEST(EnvFit, TinyMap4x2) {
 
 TEST(EnvFit, SharpnessBoundsAreReachedNotExceeded) {
     // A sharp lobe with a low upper bound: the fit sits on lambda_max.
-    const std::vector<EnvLobe> sharp{{glm::normalize(glm::vec3(0.3f, 0.5f, -0.8f)), 3000.0f, glm::vec3(50.0f)}};
+    const std::vector<SrbfLobe> sharp{{glm::normalize(glm::vec3(0.3f, 0.5f, -0.8f)), 3000.0f, glm::vec3(50.0f)}};
     const Image map = srbf::fit::renderEnvLobes(sharp, 128, 64);
     auto o = quiet(1);
     o.lambdaMax = 100.0f;

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "accel/bvh.h"
+#include "fit/srbf_lobe.h"
 #include "io/image.h"
 #include "lib/integrator.glsl"
 #include "scene/scene.h"
@@ -73,12 +74,7 @@ struct RenderOptions {
 // for a zero crop). Throws std::invalid_argument for an empty region or one outside the image.
 glm::uvec4 renderRegion(const scene::Camera& camera, const RenderOptions& options);
 
-// An SRBF lobe as the fitter makes it: rgb * exp(sharpness (dot(w, axis) - 1)).
-struct SrbfLobe {
-    glm::vec3 axis{0.0f, 0.0f, 1.0f};
-    float sharpness = 1.0f;
-    glm::vec3 rgb{0.0f};
-};
+using fit::SrbfLobe;
 
 // Installs the lobes kMethodSrbf samples with: the env lobes in world space (every map's lobes,
 // rotated and scaled by the scene; stored strongest first, by sgLogIntegralBound, so that

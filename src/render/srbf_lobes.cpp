@@ -61,7 +61,7 @@ void writeCacheEntry(const std::filesystem::path& dir, const std::function<void(
 }
 
 // The cache key hashes the decoded map (what the fit sees), so the file is not read again.
-std::vector<fit::EnvLobe> envLobes(const scene::EnvMap& e, const io::Image& map, const SrbfFitSettings& s,
+std::vector<fit::SrbfLobe> envLobes(const scene::EnvMap& e, const io::Image& map, const SrbfFitSettings& s,
                                    const std::filesystem::path& dir) {
     if (!e.lobes.empty()) {  // the scene names a lobe file of `srbf fit env`: it must be of this map
         const fit::EnvLobeFile f = fit::readEnvLobeFile(e.lobes);
@@ -187,7 +187,7 @@ void prepareSrbfLobes(const scene::Scene& scene, PreparedScene& prepared, const 
     for (std::size_t k = 0; k < scene.envmaps.size(); ++k) {
         const scene::EnvMap& e = scene.envmaps[k];
         const io::Image map = envImages ? io::Image() : io::readImage(e.file);
-        for (const fit::EnvLobe& l : envLobes(e, envImages ? (*envImages)[k] : map, settings, dir))
+        for (const fit::SrbfLobe& l : envLobes(e, envImages ? (*envImages)[k] : map, settings, dir))
             env.push_back(SrbfLobe{e.rotation * l.axis, l.sharpness, l.rgb * e.scale});
     }
     std::vector<std::vector<std::vector<SrbfLobe>>> materials;
@@ -207,11 +207,7 @@ void prepareSrbfLobes(const scene::Scene& scene, PreparedScene& prepared, const 
             table = std::move(b);
         }
         std::vector<std::vector<SrbfLobe>> bins;
-        for (const fit::BrdfBinFit& b : brdfLobes(m, table ? &*table : nullptr, settings, dir)) {
-            std::vector<SrbfLobe> lobes;
-            for (const fit::BrdfLobe& l : b.lobes) lobes.push_back(SrbfLobe{l.axis, l.sharpness, l.rgb});
-            bins.push_back(std::move(lobes));
-        }
+        for (fit::BrdfBinFit& b : brdfLobes(m, table ? &*table : nullptr, settings, dir)) bins.push_back(std::move(b.lobes));
         materials.push_back(std::move(bins));
     }
     setSrbfLobes(prepared, env, materials);
