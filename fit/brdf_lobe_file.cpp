@@ -67,14 +67,8 @@ void writeBrdfLobes(std::ostream& out, const BrdfLobeFile& f) {
 BrdfLobeFile readBrdfLobes(std::istream& in, const std::string& name) {
     Parser p(in, name);
     BrdfLobeFile f;
+    p.header(kMagic, "SRBF BRDF lobe", BrdfLobeFile::kVersion);
     std::vector<std::string> t;
-    if (!p.next(t)) p.fail("empty file, not an SRBF BRDF lobe file");
-    if (t[0] != kMagic) p.fail("not an SRBF BRDF lobe file (expected '" + std::string(kMagic) + "')");
-    if (t.size() != 2) p.fail("bad header line");
-    const int version = p.number<int>(t[1], "version");
-    if (version != BrdfLobeFile::kVersion)
-        p.fail("unsupported BRDF lobe file version " + std::to_string(version) + " (this build reads version " +
-               std::to_string(BrdfLobeFile::kVersion) + ")");
 
     long long binCount = -1;
     const auto fields = p.readFields("bin_count", 1, BrdfLobeFile::kMaxBins, binCount);
@@ -87,16 +81,11 @@ BrdfLobeFile readBrdfLobes(std::istream& in, const std::string& name) {
     f.relativeError = p.number<double>(field("relative_error", 1)[0], "relative_error");
     if (f.relativeError < 0) p.fail("relative_error must not be negative");
     {
-        const auto kv = p.keyValues(field("layout", 4), "layout");
-        auto get = [&](const std::string& k) -> const std::string& {
-            auto i = kv.find(k);
-            if (i == kv.end()) p.fail("layout: missing '" + k + "'");
-            return i->second;
-        };
-        f.layout.bins = p.number<int>(get("bins"), "layout bins");
-        f.layout.gridTheta = p.number<int>(get("grid_theta"), "layout grid_theta");
-        f.layout.gridPhi = p.number<int>(get("grid_phi"), "layout grid_phi");
-        f.layout.maxThetaDeg = p.number<double>(get("max_theta"), "layout max_theta");
+        const auto layout = p.group(fields, "layout", 4);
+        f.layout.bins = layout.number<int>("bins");
+        f.layout.gridTheta = layout.number<int>("grid_theta");
+        f.layout.gridPhi = layout.number<int>("grid_phi");
+        f.layout.maxThetaDeg = layout.number<double>("max_theta");
         try {
             validateLayout(f.layout);
         } catch (const std::exception& e) {
@@ -104,19 +93,12 @@ BrdfLobeFile readBrdfLobes(std::istream& in, const std::string& name) {
         }
     }
     {
-        auto it = fields.find("settings");
-        if (it == fields.end()) p.fail("missing field 'settings'");
-        const auto kv = p.keyValues(it->second, "settings");
-        auto get = [&](const std::string& k) -> const std::string& {
-            auto i = kv.find(k);
-            if (i == kv.end()) p.fail("settings: missing '" + k + "'");
-            return i->second;
-        };
-        f.lobes = p.number<int>(get("lobes"), "settings lobes");
-        f.lambdaMin = p.number<float>(get("lambda_min"), "settings lambda_min");
-        f.lambdaMax = p.number<float>(get("lambda_max"), "settings lambda_max");
-        f.maxRounds = p.number<int>(get("max_rounds"), "settings max_rounds");
-        f.threshold = p.number<double>(get("threshold"), "settings threshold");
+        const auto settings = p.group(fields, "settings");
+        f.lobes = settings.number<int>("lobes");
+        f.lambdaMin = settings.number<float>("lambda_min");
+        f.lambdaMax = settings.number<float>("lambda_max");
+        f.maxRounds = settings.number<int>("max_rounds");
+        f.threshold = settings.number<double>("threshold");
         if (f.lobes < 1 || f.lobes > kMaxBrdfLobes)
             p.fail("settings: lobes " + std::to_string(f.lobes) + " out of range (1.." + std::to_string(kMaxBrdfLobes) + ")");
         if (!(f.lambdaMin > 0 && f.lambdaMax > f.lambdaMin)) p.fail("settings: bad sharpness bounds");

@@ -59,14 +59,8 @@ void writeEnvLobes(std::ostream& out, const EnvLobeFile& f) {
 EnvLobeFile readEnvLobes(std::istream& in, const std::string& name) {
     Parser p(in, name);
     EnvLobeFile f;
+    p.header(kMagic, "SRBF environment lobe", EnvLobeFile::kVersion);
     std::vector<std::string> t;
-    if (!p.next(t)) p.fail("empty file, not an SRBF lobe file");
-    if (t[0] != kMagic) p.fail("not an SRBF environment lobe file (expected '" + std::string(kMagic) + "')");
-    if (t.size() != 2) p.fail("bad header line");
-    const int version = p.number<int>(t[1], "version");
-    if (version != EnvLobeFile::kVersion)
-        p.fail("unsupported lobe file version " + std::to_string(version) + " (this build reads version " +
-               std::to_string(EnvLobeFile::kVersion) + ")");
 
     long long count = -1;
     const auto fields = p.readFields("lobe_count", 0, EnvLobeFile::kMaxLobes, count);
@@ -84,21 +78,14 @@ EnvLobeFile readEnvLobes(std::istream& in, const std::string& name) {
     f.relativeError = p.number<double>(field("relative_error", 1)[0], "relative_error");
     f.fitRelativeError = p.number<double>(field("fit_relative_error", 1)[0], "fit_relative_error");
     {
-        auto it = fields.find("settings");
-        if (it == fields.end()) p.fail("missing field 'settings'");
-        const auto kv = p.keyValues(it->second, "settings");
-        auto get = [&](const std::string& k) -> const std::string& {
-            auto i = kv.find(k);
-            if (i == kv.end()) p.fail("settings: missing '" + k + "'");
-            return i->second;
-        };
-        f.requestedLobes = p.number<int>(get("lobes"), "settings lobes");
-        f.maxError = p.number<double>(get("max_error"), "settings max_error");
-        f.lambdaMin = p.number<float>(get("lambda_min"), "settings lambda_min");
-        f.lambdaMax = p.number<float>(get("lambda_max"), "settings lambda_max");
-        f.maxRounds = p.number<int>(get("max_rounds"), "settings max_rounds");
-        f.threshold = p.number<double>(get("threshold"), "settings threshold");
-        f.init = get("init");
+        const auto settings = p.group(fields, "settings");
+        f.requestedLobes = settings.number<int>("lobes");
+        f.maxError = settings.number<double>("max_error");
+        f.lambdaMin = settings.number<float>("lambda_min");
+        f.lambdaMax = settings.number<float>("lambda_max");
+        f.maxRounds = settings.number<int>("max_rounds");
+        f.threshold = settings.number<double>("threshold");
+        f.init = settings.text("init");
         if (!(f.lambdaMin > 0 && f.lambdaMax > f.lambdaMin)) p.fail("settings: bad sharpness bounds");
     }
 

@@ -139,6 +139,42 @@ public:
         return it->second;
     }
 
+    // The first line, `MAGIC VERSION`: a `what` file of this version.
+    void header(const std::string& magic, const std::string& what, int version) {
+        std::vector<std::string> t;
+        if (!next(t)) fail("empty file, not an " + what + " file");
+        if (t[0] != magic) fail("not an " + what + " file (expected '" + magic + "')");
+        if (t.size() != 2) fail("bad header line");
+        const int v = number<int>(t[1], "version");
+        if (v != version)
+            fail("unsupported " + what + " file version " + std::to_string(v) + " (this build reads version " +
+                 std::to_string(version) + ")");
+    }
+
+    // A field of key=value tokens (`settings lobes=5 ...`), read by key; a missing key fails
+    // naming the field.
+    struct Group {
+        const LineParser& parser;
+        std::string name;
+        std::map<std::string, std::string> values;
+        const std::string& text(const std::string& key) const {
+            auto i = values.find(key);
+            if (i == values.end()) parser.fail(name + ": missing '" + key + "'");
+            return i->second;
+        }
+        template <class T>
+        T number(const std::string& key) const {
+            return parser.template number<T>(text(key), name + " " + key);
+        }
+    };
+    // `n` > 0: the field must have exactly n tokens.
+    Group group(const Fields& fields, const std::string& key, std::size_t n = 0) const {
+        auto it = fields.find(key);
+        if (it == fields.end()) fail("missing field '" + key + "'");
+        if (n > 0) field(fields, key, n);
+        return Group{*this, key, keyValues(it->second, key)};
+    }
+
 private:
     std::istream& in_;
     std::string name_;

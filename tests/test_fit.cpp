@@ -618,7 +618,7 @@ TEST(LobeFile, CorruptFilesAreClearErrors) {
     EXPECT_EQ(parseError(good), "(no exception)");
     EXPECT_NE(parseError("").find("empty"), std::string::npos);
     EXPECT_NE(parseError("P6\n1 1\n").find("not an SRBF"), std::string::npos);
-    EXPECT_NE(parseError(replaced(good, "srbf-env-lobes 1", "srbf-env-lobes 2")).find("unsupported lobe file version 2"),
+    EXPECT_NE(parseError(replaced(good, "srbf-env-lobes 1", "srbf-env-lobes 2")).find("unsupported SRBF environment lobe file version 2"),
               std::string::npos);
     EXPECT_NE(parseError(replaced(good, "lobe_count 3", "lobe_count 4")).find("only 3 lobes"), std::string::npos);
     EXPECT_NE(parseError(replaced(good, "lobe_count 3", "lobe_count 2")).find("expected 'end'"), std::string::npos);
