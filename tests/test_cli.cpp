@@ -887,3 +887,30 @@ TEST(Cli, SceneLobeFilesAreUsedOnlyForTheInputsTheyWereFittedTo) {
     failsNaming(render(scene(grace, "grace.lobes", cayman)), dir / "krylon.lobes", "fitted to another BRDF");
     expectFailsNaming(render(scene(grace, "missing.lobes", krylon)), dir / "missing.lobes");
 }
+
+TEST(Cli, AFullDiskFailsTheRenderAndLeavesNothing) {
+    // The output folder is a small tmpfs: once too small for the EXR, once for the PNG beside it.
+    // Either way the render fails naming the output, and leaves neither file nor temporary.
+    // Needs root to mount (skipped otherwise).
+    const fs::path dir = scratch();
+    const fs::path scene = fs::path(SRBF_SCENES) / "test_small.json";
+    Result r = runSrbf({"render", scene.string(), "--spp", "1", "--out", (dir / "ref.exr").string()}, dir);
+    ASSERT_EQ(r.rc, 0) << r.err;
+    const std::uintmax_t page = 4096, exr = fs::file_size(dir / "ref.exr"), png = fs::file_size(dir / "ref.png");
+    ASSERT_GT(png, 2 * page);  // so that one page more than the EXR cannot hold the PNG
+    const fs::path disk = dir / "disk";
+    fs::create_directories(disk);
+    for (const std::uintmax_t size : {exr / 2, (exr + page - 1) / page * page + page}) {
+        const std::string mount = "mount -t tmpfs -o size=" + std::to_string(size) + " tmpfs " + quote(disk.string()) + " 2>/dev/null";
+        if (geteuid() != 0 || std::system(mount.c_str()) != 0) GTEST_SKIP() << "cannot mount a tmpfs here (needs root)";
+        r = runSrbf({"render", scene.string(), "--spp", "1", "--out", (disk / "o.exr").string()}, dir);
+        std::vector<fs::path> left;
+        for (const auto& e : fs::directory_iterator(disk)) left.push_back(e.path());
+        std::system(("umount " + quote(disk.string())).c_str());
+        EXPECT_NE(r.rc, 0) << "tmpfs of " << size << " bytes";
+        EXPECT_EQ(r.err.rfind("srbf: error: ", 0), 0u) << r.err;
+        EXPECT_NE(r.err.find(size < exr ? "cannot write EXR" : "cannot write PNG"), std::string::npos) << r.err;
+        EXPECT_NE(r.err.find((disk / ".o.").string()), std::string::npos) << r.err;  // the output's temporary
+        EXPECT_TRUE(left.empty()) << left.size() << " files left, the first " << left.front();
+    }
+}
