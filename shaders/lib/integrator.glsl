@@ -1,7 +1,7 @@
 // The per-sample integrator: camera ray, closest hit, shading, estimators, AOVs. Run by the
 // render kernels (shaders/render*.comp) on the GPU and by the tests on the CPU through the
-// same code; it composes the techniques of lib/env.glsl, material.glsl, products.glsl and
-// ris.glsl, and reaches the scene as lib/scene.glsl says.
+// same code; it composes the techniques of lib/env.glsl, material.glsl, brdf_technique.glsl,
+// products.glsl and ris.glsl, and reaches the scene as lib/scene.glsl says.
 #ifndef SRBF_INTEGRATOR_GLSL
 #define SRBF_INTEGRATOR_GLSL
 #include "env.glsl"
