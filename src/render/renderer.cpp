@@ -47,7 +47,7 @@ gpu::Buffer storage(gpu::Context& ctx, const std::vector<T>& items) {
 // method's own kernel (render_<method>.comp) cannot take the others' branches, and is faster
 // for it (lavapipe runs both sides of every branch); render_srbf.comp holds srbf's products
 // technique. The method is a #define in each file rather than a specialization constant of one:
-// lavapipe ran the specialized pipelines slower (README, "Kernels").
+// lavapipe ran the specialized pipelines slower (README, Layout).
 struct KernelSource {
     const char* name;
     std::span<const std::uint32_t> spirv;
