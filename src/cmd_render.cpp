@@ -73,7 +73,8 @@ std::string settingsKey(const RenderArgs& a, const render::RenderOptions& o, con
     s << "scene=" << a.scene << " inputs=" << std::hex << inputsHash << " lobes=" << lobes.value << std::dec << " size=" << cam.width << "x" << cam.height << " method=" << a.method
       << " sampler=" << a.sampler << " seed=" << o.seed << " spp_per_pass=" << o.sppPerPass << " heuristic=" << a.heuristic
       << " mis_compensation=" << o.misCompensation << " keep=" << o.keepProducts << " srbf_technique=" << a.srbfTechnique
-      << " srbf_env_share=" << o.srbfEnvShare << " srbf_min_sharpness=" << o.srbfMinBrdfSharpness
+      << " brdf_cosine_share=" << a.brdfCosineShare << " srbf_env_share=" << o.srbfEnvShare
+      << " srbf_min_sharpness=" << o.srbfMinBrdfSharpness
       << " candidates=" << o.risCandidates << " ris_target=" << a.risTarget << " ris_picks=" << o.risPicks
       << " srbf_picks=" << o.srbfPicks << " srbf_target=" << a.srbfTarget << " srbf_proposal=" << a.srbfProposal
       << " srbf_compensation=" << o.srbfCompensation << " srbf_broad=" << a.srbfBroad

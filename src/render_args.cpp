@@ -71,6 +71,11 @@ void addRenderArgs(CLI::App* cmd, RenderArgs& args, bool withMethod) {
     cmd->add_option("--keep", args.keep, "srbf (products): product lobes kept per shading point (n)")
         ->capture_default_str()
         ->check(CLI::Range(1u, kMaxKeptProducts));
+    cmd->add_option("--brdf-cosine-share", args.brdfCosineShare,
+                    "BRDF sampling of measured materials (table or fitted lobes, every method that uses it): share of "
+                    "cosine sampling mixed in, so that no direction where the BRDF is non-zero has zero density")
+        ->capture_default_str()
+        ->check(CLI::Range(0.001f, 1.0f));
     cmd->add_option("--srbf-env-share", args.srbfEnvShare, "srbf (products): share of env-texel sampling in technique A")
         ->capture_default_str()
         ->check(CLI::Range(0.0f, 1.0f));
@@ -135,6 +140,7 @@ render::PreparedScene loadPreparedScene(const RenderArgs& args, bool fitLobes,
     if (checkScene) checkScene(scene);
     std::vector<io::Image> envImages;  // decoded once, for the fits too
     render::PreparedScene prepared = render::prepareScene(scene, fitLobes ? &envImages : nullptr);
+    for (MaterialGpu& m : prepared.materials) m.cosineShare = args.brdfCosineShare;
     std::printf("scene %s: %zu triangles (%zu degenerate dropped), %zu env map(s); BVH %u nodes, depth %u, "
                 "built in %.1f ms\n",
                 args.scene.c_str(), scene.mesh.triangles.size(), scene.degenerateTriangles, scene.envmaps.size(),

@@ -20,6 +20,7 @@ struct RenderArgs {
     std::uint32_t seed = 0, keep = 8, candidates = kRisDefaultCandidates, oracleCandidates = kOracleCandidates;
     std::uint32_t risPicks = 1, srbfPicks = kSrbfPicks;
     float srbfEnvShare = kSrbfEnvShare, srbfMinSharpness = kSrbfMinBrdfSharpness, srbfCompensation = kSrbfCompensation;
+    float brdfCosineShare = kBrdfDefensive;
     bool validate = false, noCache = false, misCompensation = false;
     render::SrbfFitSettings fit;
 };

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <random>
@@ -31,6 +32,7 @@ MeasuredMaterial load(const char* name) {
     m.table = io::loadCornell(std::filesystem::path(SRBF_SCENES) / "brdf" / name);
     const std::uint32_t length = render::appendBrdfSamplingDistributions(m.table, m.dist);
     m.gpu.kind = kMaterialMeasured;
+    m.gpu.cosineShare = kBrdfDefensive;
     m.gpu.distLength = length;
     m.gpu.nThetaH = m.table.nThetaH;
     m.gpu.nThetaD = m.table.nThetaD;
@@ -97,12 +99,17 @@ TEST(BrdfSampling, PdfIntegratesToOneAndSamplesFollowIt) {
     const MeasuredMaterial m = load("garnet_red.brdf");
     const int nCos = 32, nPhi = 64, sub = 8;
     const int samples = 400000;
-    const std::vector<std::pair<float, float>> views = {{0.0f, 0.0f}, {0.5f, 1.0f}, {1.05f, 2.5f}, {1.4f, -0.7f}};
+    // theta_o, phi_o, and the cosine share (--brdf-cosine-share; the last case another than the default).
+    const std::vector<std::array<float, 3>> views = {
+        {0.0f, 0.0f, kBrdfDefensive}, {0.5f, 1.0f, kBrdfDefensive}, {1.05f, 2.5f, kBrdfDefensive},
+        {1.4f, -0.7f, kBrdfDefensive}, {0.7f, 0.3f, 0.5f}};
     const double alpha = test::sidak(0.01, int(views.size()));
     std::mt19937 rng(5);
     std::uniform_real_distribution<float> u(0.0f, 1.0f);
-    for (auto [thetaO, phiO] : views) {
+    for (auto [thetaO, phiO, share] : views) {
         const vec3 wo = dirFrom(std::cos(thetaO), phiO);
+        MaterialGpu g = m.gpu;
+        g.cosineShare = share;
         // Expected counts per (cos theta_i, phi_i) cell from the pdf (sub x sub midpoint rule),
         // and the pdf's integral over the hemisphere.
         std::vector<double> expected(nCos * nPhi, 0.0), observed(nCos * nPhi, 0.0);
@@ -114,7 +121,7 @@ TEST(BrdfSampling, PdfIntegratesToOneAndSamplesFollowIt) {
                     for (int b = 0; b < sub; ++b) {
                         const double c = (i + (a + 0.5) / sub) / nCos;
                         const double phi = 2.0 * M_PI * (j + (b + 0.5) / sub) / nPhi;
-                        acc += materialPdf(m.view, m.gpu, dirFrom(c, phi), wo);
+                        acc += materialPdf(m.view, g, dirFrom(c, phi), wo);
                     }
                 const double cellArea = (1.0 / nCos) * (2.0 * M_PI / nPhi);
                 const double p = acc / (sub * sub) * cellArea;
@@ -123,8 +130,8 @@ TEST(BrdfSampling, PdfIntegratesToOneAndSamplesFollowIt) {
             }
         int bad = 0;
         for (int k = 0; k < samples; ++k) {
-            const vec3 wi = materialSample(m.view, m.gpu, wo, vec3(u(rng), u(rng), u(rng)));
-            if (!(wi.z > 0.0f) || !(materialPdf(m.view, m.gpu, wi, wo) > 0.0f)) {
+            const vec3 wi = materialSample(m.view, g, wo, vec3(u(rng), u(rng), u(rng)));
+            if (!(wi.z > 0.0f) || !(materialPdf(m.view, g, wi, wo) > 0.0f)) {
                 ++bad;
                 continue;
             }
@@ -135,8 +142,9 @@ TEST(BrdfSampling, PdfIntegratesToOneAndSamplesFollowIt) {
             observed[i * nPhi + j] += 1.0;
         }
         const test::Chi2 r = test::chi2Test(observed, expected);
-        std::printf("theta_o %.2f phi_o %.2f: pdf integral %.5f, chi2 %.1f (dof %d), p = %.3g, %d samples with no pdf\n",
-                    thetaO, phiO, integral, r.stat, r.dof, r.p, bad);
+        std::printf("theta_o %.2f phi_o %.2f cosine share %.2f: pdf integral %.5f, chi2 %.1f (dof %d), p = %.3g, %d samples "
+                    "with no pdf\n",
+                    thetaO, phiO, share, integral, r.stat, r.dof, r.p, bad);
         // The midpoint rule over cells much smaller than the pdf's features: 0.5%.
         EXPECT_NEAR(integral, 1.0, 5e-3);
         EXPECT_EQ(bad, 0);
@@ -263,6 +271,7 @@ TEST(BrdfTechnique, FittedLobesFollowTheirPdf) {
     view.lobes = lobes.data();
     MaterialGpu m{};
     m.kind = kMaterialMeasured;
+    m.cosineShare = kBrdfDefensive;
     m.lobeBins = 1u;
     m.lobesPerBin = std::uint32_t(lobes.size());
     const vec3 wo = normalize(vec3(0.5f, 0.6f, 0.6f));

@@ -1,7 +1,7 @@
 // The BRDF technique (sampleBrdf / pdfBrdf) of brdf, mis, brdf-srbf, the products technique's
 // partner and the RIS candidates: the material's own importance sampling (materialSample: a
 // Lambert's cosine, a measured table's rho cos with a cosine share), or the fitted SRBF rho cos
-// lobes of the theta_o bin as a mixture with a kBrdfDefensive cosine share (the paper's
+// lobes of the theta_o bin as a mixture with the material's cosine share (the paper's
 // SRBF-based BRDF importance sampling). Directions and pdfs are in the local shading frame.
 #ifndef SRBF_BRDF_TECHNIQUE_GLSL
 #define SRBF_BRDF_TECHNIQUE_GLSL
@@ -61,11 +61,11 @@ SRBF_FN float brdfLobes(SCENE_PARAM BrdfShading b, vec3 wiL) {
 }
 
 // The lobe mixture: each lobe chosen in proportion to its integral over the sphere, then
-// sampled exactly, with a kBrdfDefensive cosine share; it can sample below the horizon, where
+// sampled exactly, with the material's cosine share; it can sample below the horizon, where
 // nothing is added.
 SRBF_FN vec3 sampleBrdfLobes(SCENE_PARAM BrdfShading b, vec3 u) {
-    if (u.x < kBrdfDefensive || !(b.lobeAlbedo > 0.0f)) return sampleCosineHemisphere(vec2(u.y, u.z));
-    float pick = (u.x - kBrdfDefensive) / (1.0f - kBrdfDefensive) * b.lobeAlbedo;
+    if (u.x < b.m.cosineShare || !(b.lobeAlbedo > 0.0f)) return sampleCosineHemisphere(vec2(u.y, u.z));
+    float pick = (u.x - b.m.cosineShare) / (1.0f - b.m.cosineShare) * b.lobeAlbedo;
     SgLobeGpu chosen = SCENE_LOBE(b.lobeFirst);
     float cdf = 0.0f;
     for (uint k = 0u; k < b.lobeCount; ++k) {
@@ -81,7 +81,7 @@ SRBF_FN vec3 sampleBrdfLobes(SCENE_PARAM BrdfShading b, vec3 u) {
 // sampleBrdfLobes's solid-angle pdf, given brdfLobes(wiL) and the cosine pdf at wiL.
 SRBF_FN float pdfBrdfLobes(BrdfShading b, float lobes, float pdfCos) {
     if (!(b.lobeAlbedo > 0.0f)) return pdfCos;
-    return (1.0f - kBrdfDefensive) * lobes / b.lobeAlbedo + kBrdfDefensive * pdfCos;
+    return (1.0f - b.m.cosineShare) * lobes / b.lobeAlbedo + b.m.cosineShare * pdfCos;
 }
 
 SRBF_FN vec3 sampleBrdf(SCENE_PARAM BrdfShading b, vec3 u) {

@@ -64,7 +64,7 @@ SRBF_FN vec2 materialPdfParts(SCENE_PARAM MaterialGpu m, MaterialSampling ms, ve
 }
 
 SRBF_FN float materialPdfMix(MaterialGpu m, vec2 parts) {
-    return m.kind == kMaterialLambert ? parts.x : (1.0f - kBrdfDefensive) * parts.x + kBrdfDefensive * parts.y;
+    return m.kind == kMaterialLambert ? parts.x : (1.0f - m.cosineShare) * parts.x + m.cosineShare * parts.y;
 }
 
 SRBF_FN float materialPdfAt(SCENE_PARAM MaterialGpu m, MaterialSampling ms, vec3 wi) {
@@ -79,7 +79,7 @@ SRBF_FN float materialPdf(SCENE_PARAM MaterialGpu m, vec3 wi, vec3 wo) {
 // Importance-samples wi (local frame) from u in [0,1)^3.
 SRBF_FN vec3 materialSampleAt(SCENE_PARAM MaterialGpu m, MaterialSampling ms, vec3 u) {
     if (m.kind == kMaterialLambert) return sampleCosineHemisphere(vec2(u.y, u.z));
-    if (u.x < kBrdfDefensive) return sampleCosineHemisphere(vec2(u.y, u.z));
+    if (u.x < m.cosineShare) return sampleCosineHemisphere(vec2(u.y, u.z));
     float pdfUv;
     vec2 uv = distSample(SCENE_DIST ms.offset, kBrdfPhiBins, kBrdfThetaBins, vec2(u.y, u.z), pdfUv);
     float phi = kTwoPi * uv.x + ms.phiO;

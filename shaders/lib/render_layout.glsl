@@ -99,8 +99,8 @@ const uint kMaterialMeasured = 1u;  // dense RGB table (brdf_table.glsl)
 // BRDF importance sampling of measured tables: for each of kBrdfThetaOBins bins of theta_o, a
 // piecewise-constant distribution of rho * cos over the incident hemisphere on a grid of
 // kBrdfPhiBins (phi_i - phi_o over [0, 2 pi)) x kBrdfThetaBins (theta_i over [0, pi/2]);
-// mixed with cosine sampling (weight kBrdfDefensive) so that every direction where the BRDF
-// is non-zero has a non-zero pdf, whatever the grid missed.
+// mixed with cosine sampling (by default weight kBrdfDefensive: MaterialGpu.cosineShare) so that
+// every direction where the BRDF is non-zero has a non-zero pdf, whatever the grid missed.
 const uint kBrdfThetaOBins = 32u;
 const uint kBrdfThetaBins = 64u;
 const uint kBrdfPhiBins = 128u;
@@ -156,7 +156,8 @@ struct MaterialGpu {
     uint kind;            // kMaterial*
     uint distOffset;      // measured: its kBrdfThetaOBins sampling distributions in the
     uint distLength;      // distribution array, each distLength floats long
-    uint pad0;
+    float cosineShare;    // of its BRDF technique: the cosine share mixed into the table's or the
+                          // fitted lobes' sampling (kBrdfDefensive unless --brdf-cosine-share)
     uint pad1;
     uint nThetaH;         // measured: its table (BrdfTableDesc)
     uint nThetaD;

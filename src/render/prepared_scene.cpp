@@ -51,6 +51,7 @@ PreparedScene prepareScene(const scene::Scene& scene, std::vector<io::Image>* en
     std::vector<std::pair<std::filesystem::path, MaterialGpu>> loaded;
     for (const scene::Material& m : scene.materials) {
         MaterialGpu g{};
+        g.cosineShare = kBrdfDefensive;
         g.albedo = m.albedo;
         g.kind = kMaterialLambert;
         const auto same = std::find_if(loaded.begin(), loaded.end(), [&](const auto& l) { return io::sameFile(l.first, m.file); });
@@ -78,6 +79,7 @@ PreparedScene prepareScene(const scene::Scene& scene, std::vector<io::Image>* en
         MaterialGpu grey{};
         grey.albedo = glm::vec3(0.8f);
         grey.kind = kMaterialLambert;
+        grey.cosineShare = kBrdfDefensive;
         p.materials.push_back(grey);
     }
     p.lobes.push_back(SgLobeGpu{});  // keep the binding valid until setSrbfLobes
