@@ -17,6 +17,7 @@
 
 #include "fit/lbfgsb_stage.h"
 #include "fit/nnls.h"
+#include "fit/objective.h"
 #include "fit/parallel.h"
 #include "lib/sg.glsl"
 
@@ -32,11 +33,6 @@ constexpr double kPiD = 3.14159265358979323846;
 
 double seconds(Clock::time_point since) { return std::chrono::duration<double>(Clock::now() - since).count(); }
 
-double relative(double error, double norm2) {
-    if (norm2 <= 0) return error > 0 ? std::numeric_limits<double>::infinity() : 0.0;
-    return std::sqrt(std::max(0.0, error) / norm2);
-}
-
 // Splits [0, n) into `threads` contiguous chunks.
 std::pair<std::size_t, std::size_t> chunk(std::size_t n, int threads, int t) {
     const std::size_t b = n * std::size_t(t) / std::size_t(threads);
@@ -49,36 +45,6 @@ struct Target {
     const HemisphereGrid& grid;
     std::span<const glm::vec3> value;
     double norm2 = 0;
-};
-
-enum EvalFlags : unsigned { kGradAxis = 1u, kGradSharpness = 2u, kGradCoef = 4u, kDiag = 8u };
-
-struct EvalOut {
-    double error = 0;
-    std::vector<glm::dvec3> gradAxis;
-    std::vector<double> gradSharpness;
-    std::vector<glm::dvec3> gradCoef;
-    std::vector<double> diagAxis, diagLogSharpness, diagCoef;  // Gauss-Newton diagonals
-    void reset(std::size_t m) {
-        error = 0;
-        gradAxis.assign(m, glm::dvec3(0.0));
-        gradSharpness.assign(m, 0.0);
-        gradCoef.assign(m, glm::dvec3(0.0));
-        diagAxis.assign(m, 0.0);
-        diagLogSharpness.assign(m, 0.0);
-        diagCoef.assign(m, 0.0);
-    }
-    void add(const EvalOut& o) {
-        error += o.error;
-        for (std::size_t j = 0; j < gradAxis.size(); ++j) {
-            gradAxis[j] += o.gradAxis[j];
-            gradSharpness[j] += o.gradSharpness[j];
-            gradCoef[j] += o.gradCoef[j];
-            diagAxis[j] += o.diagAxis[j];
-            diagLogSharpness[j] += o.diagLogSharpness[j];
-            diagCoef[j] += o.diagCoef[j];
-        }
-    }
 };
 
 // E = sum dOmega |model - D|^2 and, on request, its analytic derivatives. With

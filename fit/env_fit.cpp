@@ -17,6 +17,7 @@
 #include <LBFGSB.h>
 
 #include "fit/lbfgsb_stage.h"
+#include "fit/objective.h"
 #include "fit/parallel.h"
 #include "lib/latlong.glsl"
 #include "lib/sg.glsl"
@@ -96,7 +97,6 @@ Grid makeGrid(const io::Image& map) {
     return g;
 }
 
-
 // For each row, the lobes that can reach it (|theta_row - theta_axis| within the cutoff radius).
 std::vector<std::vector<int>> activeRows(const Grid& g, const std::vector<SrbfLobe>& lobes) {
     std::vector<std::vector<int>> rows(std::size_t(g.height));
@@ -163,39 +163,6 @@ std::vector<std::vector<Span>> rowSpans(const Grid& g, const std::vector<SrbfLob
     }
     return rows;
 }
-
-enum EvalFlags : unsigned { kGradAxis = 1u, kGradSharpness = 2u, kGradCoef = 4u, kDiag = 8u };
-
-struct EvalOut {
-    double error = 0;
-    std::vector<glm::dvec3> gradAxis;   // dE/d axis (before projection on the tangent plane)
-    std::vector<double> gradSharpness;  // dE/d lambda
-    std::vector<double> diagAxis;       // Gauss-Newton diagonal, per tangent direction
-    std::vector<double> diagLogSharpness;  // Gauss-Newton diagonal for ln lambda
-    std::vector<glm::dvec3> gradCoef;   // dE/d rgb
-    std::vector<double> diagCoef;       // Gauss-Newton diagonal for each of rgb
-
-    void reset(std::size_t m) {
-        error = 0;
-        gradAxis.assign(m, glm::dvec3(0.0));
-        gradSharpness.assign(m, 0.0);
-        diagAxis.assign(m, 0.0);
-        diagLogSharpness.assign(m, 0.0);
-        gradCoef.assign(m, glm::dvec3(0.0));
-        diagCoef.assign(m, 0.0);
-    }
-    void add(const EvalOut& o) {
-        error += o.error;
-        for (std::size_t j = 0; j < gradAxis.size(); ++j) {
-            gradAxis[j] += o.gradAxis[j];
-            gradSharpness[j] += o.gradSharpness[j];
-            diagAxis[j] += o.diagAxis[j];
-            diagLogSharpness[j] += o.diagLogSharpness[j];
-            gradCoef[j] += o.gradCoef[j];
-            diagCoef[j] += o.diagCoef[j];
-        }
-    }
-};
 
 // E = sum dOmega |model - D|^2 and, on request, its analytic derivatives. The lobe values
 // are sgKernel's; with s = oneMinusDot(w, xi) = |w - xi|^2 / 2 and k = exp(-lambda s):
@@ -296,11 +263,6 @@ double evaluateError(const Grid& g, const std::vector<SrbfLobe>& lobes, int thre
     EvalOut out;
     evaluate(g, lobes, 0u, threads, out);
     return out.error;
-}
-
-double relative(double error, double norm2) {
-    if (norm2 <= 0) return error > 0 ? std::numeric_limits<double>::infinity() : 0.0;
-    return std::sqrt(std::max(0.0, error) / norm2);
 }
 
 constexpr double kStageDelta = 1e-9;  // stageParam's stopping decrease
