@@ -12,6 +12,8 @@
 #include <string>
 #include <vector>
 
+#include "file_util.h"
+
 namespace srbf::test {
 
 // SRBF_TMP/<suite>.<test>, emptied.
@@ -29,11 +31,6 @@ inline std::string readText(const std::filesystem::path& p) {
     std::ostringstream s;
     s << in.rdbuf();
     return s.str();
-}
-
-inline void writeText(const std::filesystem::path& p, const std::string& s) {
-    std::ofstream out(p, std::ios::binary | std::ios::trunc);
-    out << s;
 }
 
 inline std::string quote(const std::string& s) {

@@ -6,6 +6,7 @@
 
 #include <filesystem>
 
+#include "file_util.h"
 #include "gpu/context.h"
 
 namespace srbf::test {
@@ -23,12 +24,5 @@ protected:
     }
     std::uint32_t before_ = 0;
 };
-
-// SRBF_TMP (a folder in the build tree), created on first use.
-inline std::filesystem::path tmpDir() {
-    std::filesystem::path p(SRBF_TMP);
-    std::filesystem::create_directories(p);
-    return p;
-}
 
 }  // namespace srbf::test

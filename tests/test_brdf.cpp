@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "file_util.h"
 #include "fit/brdf_fit.h"
 #include "io/brdf.h"
 
@@ -28,11 +29,7 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 
 fs::path scenes() { return fs::path(SRBF_SCENES); }
-fs::path tmpDir() {
-    fs::path p = fs::path(SRBF_TMP);
-    fs::create_directories(p);
-    return p;
-}
+using srbf::test::tmpDir;
 
 std::vector<char> readBytes(const fs::path& p) {
     std::ifstream in(p, std::ios::binary);

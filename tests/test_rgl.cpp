@@ -15,6 +15,7 @@
 
 #include "io/brdf.h"
 #include "io/rgl_bsdf.h"
+#include "file_util.h"
 #include "rgl_util.h"
 #include "stats_util.h"
 
@@ -30,25 +31,13 @@ using test::modelF;
 
 namespace {
 
-fs::path tmpDir() {
-    static const fs::path dir = [] {
-        fs::path d = fs::path(SRBF_TMP);
-        fs::create_directories(d);
-        return d;
-    }();
-    return dir;
-}
-
-void writeFile(const fs::path& p, const std::string& s) {
-    std::ofstream out(p, std::ios::binary);
-    out << s;
-    ASSERT_TRUE(out.good()) << p;
-}
+using test::tmpDir;
+using test::writeText;
 
 fs::path modelFile() {
     static const fs::path p = [] {
         const fs::path file = tmpDir() / "ggx_rgb.bsdf";
-        writeFile(file, tensorFile(test::ggxModelFields()));
+        writeText(file, tensorFile(test::ggxModelFields()));
         return file;
     }();
     return p;
@@ -211,7 +200,7 @@ TEST(Rgl, BrokenFilesAreClearErrors) {
     const std::vector<TensorField> good = test::ggxModelFields();
     auto expectError = [&](const std::string& name, const std::string& bytes, const std::string& detail) {
         const fs::path p = tmpDir() / (name + ".bsdf");
-        writeFile(p, bytes);
+        writeText(p, bytes);
         try {
             io::RglBsdf b(p);
             ADD_FAILURE() << name << ": read without an error";

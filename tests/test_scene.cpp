@@ -21,6 +21,8 @@
 #include <string>
 #include <vector>
 
+#include "file_util.h"
+
 namespace fs = std::filesystem;
 using nlohmann::json;
 using srbf::scene::loadScene;
@@ -29,21 +31,8 @@ using srbf::scene::SceneError;
 
 namespace {
 
-fs::path tmpDir() {
-    static const fs::path dir = [] {
-        fs::path d = fs::path(SRBF_TMP);
-        fs::create_directories(d);
-        return d;
-    }();
-    return dir;
-}
-
-void writeText(const fs::path& p, const std::string& text) {
-    fs::create_directories(p.parent_path());
-    std::ofstream out(p, std::ios::binary);
-    out << text;
-    ASSERT_TRUE(out.good()) << p;
-}
+using srbf::test::tmpDir;
+using srbf::test::writeText;
 
 std::vector<unsigned char> readBytes(const fs::path& p) {
     std::ifstream in(p, std::ios::binary);

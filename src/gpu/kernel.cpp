@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <map>
+#include <set>
 #include <stdexcept>
 
 #include "gpu/buffer.h"
@@ -18,15 +19,14 @@ std::vector<std::pair<std::uint32_t, VkDescriptorType>> descriptorBindings(const
     enum : std::uint32_t { kOpTypeImage = 25, kOpTypeSampledImage = 27, kOpTypeStruct = 30, kOpTypePointer = 32,
                            kOpVariable = 59, kOpDecorate = 71 };
     enum : std::uint32_t { kUniformConstant = 0, kUniform = 2, kStorageBuffer = 12 };
-    enum : std::uint32_t { kBlock = 2, kBufferBlock = 3, kBinding = 33, kDescriptorSet = 34 };
+    enum : std::uint32_t { kBufferBlock = 3, kBinding = 33, kDescriptorSet = 34 };
     enum : std::uint32_t { kDimBuffer = 5 };
     std::map<std::uint32_t, std::uint32_t> binding, set;
-    std::map<std::uint32_t, bool> bufferBlock;                          // struct id -> BufferBlock
+    std::set<std::uint32_t> bufferBlock, structs;                       // struct ids (decorated BufferBlock)
     std::map<std::uint32_t, std::pair<std::uint32_t, std::uint32_t>> image;  // id -> (dim, sampled)
     std::map<std::uint32_t, std::uint32_t> sampledImage;                // id -> image type
     std::map<std::uint32_t, std::pair<std::uint32_t, std::uint32_t>> pointer;  // id -> (class, type)
     std::vector<std::pair<std::uint32_t, std::uint32_t>> variables;     // (id, pointer type)
-    std::map<std::uint32_t, bool> structs;
     for (std::size_t i = 5; i < spirv.size();) {
         const std::uint32_t count = spirv[i] >> 16, op = spirv[i] & 0xffffu;
         if (count == 0 || i + count > spirv.size()) throw fail("truncated instruction");
@@ -34,13 +34,13 @@ std::vector<std::pair<std::uint32_t, VkDescriptorType>> descriptorBindings(const
         if (op == kOpDecorate && count >= 3) {
             if (w[2] == kBinding && count >= 4) binding[w[1]] = w[3];
             if (w[2] == kDescriptorSet && count >= 4) set[w[1]] = w[3];
-            if (w[2] == kBufferBlock) bufferBlock[w[1]] = true;
+            if (w[2] == kBufferBlock) bufferBlock.insert(w[1]);
         } else if (op == kOpTypeImage && count >= 8) {
             image[w[1]] = {w[3], w[7]};
         } else if (op == kOpTypeSampledImage && count >= 3) {
             sampledImage[w[1]] = w[2];
         } else if (op == kOpTypeStruct) {
-            structs[w[1]] = true;
+            structs.insert(w[1]);
         } else if (op == kOpTypePointer && count >= 4) {
             pointer[w[1]] = {w[2], w[3]};
         } else if (op == kOpVariable && count >= 4) {
