@@ -73,13 +73,14 @@ std::string settingsKey(const RenderArgs& a, const render::RenderOptions& o, con
     s << "scene=" << a.scene << " inputs=" << std::hex << inputsHash << " lobes=" << lobes.value << std::dec << " size=" << cam.width << "x" << cam.height << " method=" << a.method
       << " sampler=" << a.sampler << " seed=" << o.seed << " spp_per_pass=" << o.sppPerPass << " heuristic=" << a.heuristic
       << " mis_compensation=" << o.misCompensation << " keep=" << o.keepProducts << " srbf_technique=" << a.srbfTechnique
-      << " brdf_cosine_share=" << a.brdfCosineShare << " srbf_env_share=" << o.srbfEnvShare
+      << " brdf_cosine_share=" << a.brdfCosineShare << " env_texels=" << a.envTexels
+      << " env_sampling_cells=" << a.envSamplingCells << " srbf_env_share=" << o.srbfEnvShare
       << " srbf_min_sharpness=" << o.srbfMinBrdfSharpness
       << " candidates=" << o.risCandidates << " ris_target=" << a.risTarget << " ris_picks=" << o.risPicks
       << " srbf_picks=" << o.srbfPicks << " srbf_target=" << a.srbfTarget << " srbf_proposal=" << a.srbfProposal
       << " srbf_compensation=" << o.srbfCompensation << " srbf_broad=" << a.srbfBroad
       << " oracle_candidates=" << o.oracleCandidates << " env_lobes=" << a.fit.envLobes
-      << " env_max_error=" << a.fit.envMaxError << " brdf_lobes=" << a.fit.brdfLobes << " brdf_bins=" << a.fit.brdfBins
+      << " env_max_error=" << a.fit.envMaxError << " env_fit_width=" << a.fit.envFitWidth << " brdf_lobes=" << a.fit.brdfLobes << " brdf_bins=" << a.fit.brdfBins
       << " crop=" << o.crop.x << "," << o.crop.y << "," << o.crop.z << "," << o.crop.w;
     return s.str();
 }

@@ -90,6 +90,11 @@ void addRenderArgs(CLI::App* cmd, RenderArgs& args, bool withMethod) {
     cmd->add_option("--env-max-error", args.fit.envMaxError,
                     "srbf: if > 0, the fewest env lobes (up to --env-lobes) reaching this relative error")
         ->check(CLI::Range(0.0, 1.0));
+    cmd->add_option("--env-fit-width", args.fit.envFitWidth,
+                    "srbf: a map wider than this is fitted on its pyramid up to this width (the error is reported on the "
+                    "full map)")
+        ->capture_default_str()
+        ->check(CLI::Range(16, 1 << 20));
     cmd->add_option("--brdf-lobes", args.fit.brdfLobes, "srbf: BRDF lobes per theta_o bin (N)")
         ->capture_default_str()
         ->check(CLI::Range(1, 64));
@@ -98,6 +103,16 @@ void addRenderArgs(CLI::App* cmd, RenderArgs& args, bool withMethod) {
         ->check(CLI::Range(1, 1024));
     cmd->add_option("--cache", args.cache, "srbf: fit cache folder (default $SRBF_CACHE, $XDG_CACHE_HOME/srbf or ~/.cache/srbf)");
     cmd->add_flag("--no-cache", args.noCache, "srbf: always fit, never read or write the cache");
+    cmd->add_option("--env-texels", args.envTexels,
+                    "env map radiance on the device: float (32-bit), half (16-bit, scaled per map by a power of two), "
+                    "or auto (half once the maps hold more than 8192 x 4096 texels)")
+        ->capture_default_str()
+        ->check(CLI::IsMember({"auto", "float", "half"}));
+    cmd->add_option("--env-sampling-cells", args.envSamplingCells,
+                    "most cells of a map's sampling distributions: a larger map's are built on a grid halved until it "
+                    "fits (exact pdf)")
+        ->capture_default_str()
+        ->check(CLI::Range(std::uint64_t(1), std::uint64_t(1) << 27));
     cmd->add_option("--device", args.device, "Vulkan device: index or name substring (see `srbf info`)");
     cmd->add_flag("--validate", args.validate, "Enable the Vulkan validation layer");
 }
@@ -139,7 +154,12 @@ render::PreparedScene loadPreparedScene(const RenderArgs& args, bool fitLobes,
     const scene::Scene scene = scene::loadScene(args.scene);
     if (checkScene) checkScene(scene);
     std::vector<io::Image> envImages;  // decoded once, for the fits too
-    render::PreparedScene prepared = render::prepareScene(scene, fitLobes ? &envImages : nullptr);
+    render::PrepareOptions prepare;
+    prepare.envTexels = args.envTexels == "half"    ? render::EnvTexels::Half
+                        : args.envTexels == "float" ? render::EnvTexels::Float
+                                                    : render::EnvTexels::Auto;
+    prepare.maxEnvSamplingCells = args.envSamplingCells;
+    render::PreparedScene prepared = render::prepareScene(scene, fitLobes ? &envImages : nullptr, prepare);
     for (MaterialGpu& m : prepared.materials) m.cosineShare = args.brdfCosineShare;
     std::printf("scene %s: %zu triangles (%zu degenerate dropped), %zu env map(s); BVH %u nodes, depth %u, "
                 "built in %.1f ms\n",
@@ -150,7 +170,7 @@ render::PreparedScene loadPreparedScene(const RenderArgs& args, bool fitLobes,
     std::printf("device memory: BVH %.1f MiB, triangle attributes %.1f MiB, env maps %.1f MiB, sampling distributions "
                 "%.1f MiB, measured BRDF tables %.1f MiB\n",
                 mib((prepared.bvh.nodes.size() + prepared.bvh.tris.size()) * sizeof(glm::uvec4)),
-                mib(prepared.attrs.size() * sizeof(prepared.attrs[0])), mib(prepared.envTexels.size() * sizeof(glm::vec4)),
+                mib(prepared.attrs.size() * sizeof(prepared.attrs[0])), mib(prepared.envTexels.size() * (prepared.envTexelsHalf ? 8 : 16)),
                 mib(prepared.dist.size() * sizeof(float)), mib(prepared.brdfTexels.size() / 3 * sizeof(glm::vec4)));
     if (fitLobes) {
         render::SrbfFitSettings fit = args.fit;

@@ -21,6 +21,8 @@ struct RenderArgs {
     std::uint32_t risPicks = 1, srbfPicks = kSrbfPicks;
     float srbfEnvShare = kSrbfEnvShare, srbfMinSharpness = kSrbfMinBrdfSharpness, srbfCompensation = kSrbfCompensation;
     float brdfCosineShare = kBrdfDefensive;
+    std::string envTexels = "auto";
+    std::uint64_t envSamplingCells = render::kDefaultEnvSamplingCells;
     bool validate = false, noCache = false, misCompensation = false;
     render::SrbfFitSettings fit;
 };

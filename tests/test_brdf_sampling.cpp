@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdio>
 #include <random>
+#include <tuple>
 
 #include "io/brdf.h"
 #include "lib/integrator.glsl"
@@ -306,14 +307,16 @@ TEST(BrdfTechnique, FittedLobesFollowTheirPdf) {
 // Two rotated env maps of different sizes, one with a bright small patch, with their full and
 // MIS-compensated distributions (here built as luminance minus the map's mean, clamped at 0,
 // times the solid angle, which prepareScene also does; the estimator tests check that
-// prepareScene's give unbiased MIS), for the env techniques' chi-square tests.
+// prepareScene's give unbiased MIS), for the env techniques' chi-square tests. `coarse`: the
+// second map's distributions on a 16 x 8 grid (EnvMapGpu.distWidth/distHeight, as prepareScene
+// builds them for maps beyond --env-sampling-cells), each cell covering 4 x 4 texels.
 struct TwoMaps {
     std::vector<vec4> texels;
     std::vector<float> dist;
     std::vector<EnvMapGpu> maps;
     float q0 = 0.0f;  // the first map's share of the power
 
-    TwoMaps() {
+    explicit TwoMaps(bool coarse = false) {
         auto makeMap = [](int w, int h, auto f) {
             std::vector<vec4> texels;
             std::vector<double> weights;
@@ -342,13 +345,15 @@ struct TwoMaps {
             }
             return w;
         };
+        const std::uint32_t w1Dist = coarse ? 16u : 64u, h1Dist = coarse ? 8u : 32u;
+        auto grid1 = [&](const std::vector<double>& w) { return render::resampleGrid(w, 64, 32, w1Dist, h1Dist); };
         const double p0 = render::appendDistribution2D(w0, 32, 16, dist);
         const std::uint32_t offset1 = std::uint32_t(dist.size());
-        const double p1 = render::appendDistribution2D(w1, 64, 32, dist);
+        const double p1 = render::appendDistribution2D(grid1(w1), w1Dist, h1Dist, dist);
         const std::uint32_t compensated0 = std::uint32_t(dist.size());
         render::appendDistribution2D(compensate(w0, 32, 16), 32, 16, dist);
         const std::uint32_t compensated1 = std::uint32_t(dist.size());
-        render::appendDistribution2D(compensate(w1, 64, 32), 64, 32, dist);
+        render::appendDistribution2D(grid1(compensate(w1, 64, 32)), w1Dist, h1Dist, dist);
         maps.resize(2);
         for (int m = 0; m < 2; ++m) {
             const glm::mat3 toMap = glm::transpose(test::rotationY(m == 0 ? 40.0f : -110.0f));
@@ -361,6 +366,10 @@ struct TwoMaps {
         maps[1].firstTexel = 32u * 16u;
         maps[1].width = 64u;
         maps[1].height = 32u;
+        maps[0].distWidth = 32u;
+        maps[0].distHeight = 16u;
+        maps[1].distWidth = w1Dist;
+        maps[1].distHeight = h1Dist;
         maps[1].distOffset = offset1;
         maps[0].compensatedDistOffset = compensated0;
         maps[1].compensatedDistOffset = compensated1;
@@ -380,13 +389,14 @@ struct TwoMaps {
     }
 };
 
-class EnvSampling : public ::testing::TestWithParam<bool> {};
+class EnvSampling : public ::testing::TestWithParam<std::tuple<bool, bool>> {};
 
 TEST_P(EnvSampling, SamplesFollowThePdfWhichIntegratesToOne) {
     // sampleEnv / pdfEnv (env.glsl) on the CPU over TwoMaps: chi-square over the sphere, and the
-    // pdf's integral; with the full distributions and with the compensated ones.
-    const bool compensated = GetParam();
-    const TwoMaps env;
+    // pdf's integral; with the full distributions and with the compensated ones, on the texels'
+    // grid and on a coarser one.
+    const auto [compensated, coarse] = GetParam();
+    const TwoMaps env(coarse);
     SceneView view{};
     env.into(view);
     std::mt19937 rng(3);
@@ -401,15 +411,16 @@ TEST_P(EnvSampling, SamplesFollowThePdfWhichIntegratesToOne) {
     ASSERT_EQ(c.failed, 0);
     const test::Chi2& r = c.chi2;
     const double integral = c.integral;
-    std::printf("env sampling (2 maps, %.3f / %.3f of the power%s): pdf integral %.5f, chi2 %.1f (dof %d), p = %.3g\n",
-                env.q0, 1.0f - env.q0, compensated ? ", compensated" : "", integral, r.stat, r.dof, r.p);
+    std::printf("env sampling (2 maps, %.3f / %.3f of the power%s%s): pdf integral %.5f, chi2 %.1f (dof %d), p = %.3g\n",
+                env.q0, 1.0f - env.q0, compensated ? ", compensated" : "", coarse ? ", coarse grid" : "", integral, r.stat,
+                r.dof, r.p);
     // The midpoint rule (96 x 96 points per bin) over bins that cut through texels, where the
     // pdf jumps: it converges slowly (8: 1.9%, 32: 0.6%, 96: 0.2% off), hence 3e-3.
     EXPECT_NEAR(integral, 1.0, 3e-3);
     EXPECT_GT(r.p, 0.01);
 }
 
-INSTANTIATE_TEST_SUITE_P(FullAndCompensated, EnvSampling, ::testing::Bool());
+INSTANTIATE_TEST_SUITE_P(FullAndCompensated, EnvSampling, ::testing::Combine(::testing::Bool(), ::testing::Bool()));
 
 TEST(ProductSampling, TechniqueWithItsEnvShareFollowsItsPdf) {
     // The products technique (sampleSrbfProducts / pdfSrbfProducts): the kept products of random

@@ -14,6 +14,8 @@
 #include <random>
 #include <vector>
 
+#include <glm/gtc/packing.hpp>
+
 #include "io/brdf.h"
 #include "io/image.h"
 #include "lib/latlong.glsl"
@@ -147,12 +149,12 @@ void setTestLobes(render::PreparedScene& p, vec3 sun) {
 
 void checkUnbiased(const std::vector<io::Image>& images, const std::vector<scene::EnvMap>& refs,
                    std::initializer_list<Case> cases, const std::filesystem::path& measured = {},
-                   vec3 sun = vec3(0, 1, 0)) {
+                   vec3 sun = vec3(0, 1, 0), const render::PrepareOptions& prepare = {}) {
     const vec3 n = normalize(vec3(0.3f, 0.8f, 0.5f));
     const vec3 albedo(0.5f, 0.6f, 0.7f);
     // Measured: seen at 40 degrees from the normal, where the BRDF is far from constant.
     const vec3 view = measured.empty() ? n : normalize(std::cos(0.7f) * n + std::sin(0.7f) * normalize(cross(n, vec3(0, 0, 1))));
-    render::PreparedScene prepared = render::prepareScene(planeScene(n, albedo, refs, 32, view, measured));
+    render::PreparedScene prepared = render::prepareScene(planeScene(n, albedo, refs, 32, view, measured), nullptr, prepare);
     setTestLobes(prepared, sun);
     render::Renderer renderer(test::gpuContext(), prepared);
     Brdf f = [&](vec3, vec3) { return albedo / float(M_PI); };
@@ -209,8 +211,8 @@ io::Image skyWithPatch() {
 
 // Every pixel is an independent estimate of the same integral (the Sobol' sampler scrambles
 // each pixel independently), so the image mean has a known standard error. |z| <= 4 over the
-// 216 (case, sampler, channel) triples of these four tests fails a correct estimator with
-// probability < 1.4e-2.
+// 246 (case, sampler, channel) triples of these five tests fails a correct estimator with
+// probability < 1.6e-2.
 TEST_F(EstimatorTest, EveryMethodConvergesUnderASmoothSky) {
     const io::Image sky = makeMap(64, 32, [](int x, int y) { return vec3(0.3f + 0.01f * y, 0.4f, 0.5f + 0.005f * x); });
     checkUnbiased({sky}, {{save("sky.exr", sky), test::rotationY(30.0f), 1.0f}},
@@ -245,6 +247,35 @@ TEST_F(EstimatorTest, EnvAndMisConvergeUnderASunAndASky) {
                    {"srbf", kMethodSrbf, kHeuristicPower, SRBF_SPP},
                    {"srbf products", kMethodSrbf, kHeuristicPower, SRBF_SPP, kSrbfProducts}},
                   {}, test::rotationY(-75.0f) * latlongTexelDirection(41, 20, 128, 64));
+}
+
+TEST_F(EstimatorTest, EnvAndMisConvergeOnACoarseSamplingGridWithHalfTexels) {
+    // The sun and sky maps with their sampling distributions on 32 x 16 grids (--env-sampling-cells
+    // 512: each cell spans 2 x 2 and 4 x 4 texels) and their texels as half floats (--env-texels
+    // half), against the reference of the half-rounded maps. The sun's coarse cells spread its
+    // samples over 16 texels, hence 4x the spp of the test above for the same power.
+    const io::Image sky = makeMap(64, 32, [](int x, int y) { return vec3(0.3f + 0.01f * y, 0.4f, 0.5f + 0.005f * x); });
+    const io::Image sun = makeMap(128, 64, [](int x, int y) {
+        return (y == 20 && x >= 40 && x < 43) ? vec3(4000.0f, 3000.0f, 2000.0f) : vec3(0.0f);
+    });
+    // Half rounding of each map over the power of two that brings its largest value to
+    // [2^14, 2^15) (PrepareOptions::envTexels).
+    auto halfRounded = [](io::Image img) {
+        const float scale = std::ldexp(1.0f, std::ilogb(*std::max_element(img.rgb.begin(), img.rgb.end())) - 14);
+        for (float& v : img.rgb) v = glm::unpackHalf1x16(glm::packHalf1x16(v / scale)) * scale;
+        return img;
+    };
+    render::PrepareOptions prepare;
+    prepare.envTexels = render::EnvTexels::Half;
+    prepare.maxEnvSamplingCells = 512;
+    checkUnbiased({halfRounded(sky), halfRounded(sun)},
+                  {{save("sky.exr", sky), test::rotationY(30.0f), 1.0f}, {save("sun.exr", sun), test::rotationY(-75.0f), 0.5f}},
+                  {{"env", kMethodEnv, kHeuristicPower, 4 * SRBF_SPP},
+                   {"mis power", kMethodMis, kHeuristicPower, 4 * SRBF_SPP},
+                   {"mis compensated", kMethodMis, kHeuristicPower, 4 * SRBF_SPP, kSrbfRis, true},
+                   {"ris", kMethodRis, kHeuristicPower, 4 * SRBF_SPP},
+                   {"srbf", kMethodSrbf, kHeuristicPower, 4 * SRBF_SPP}},
+                  {}, test::rotationY(-75.0f) * latlongTexelDirection(41, 20, 128, 64), prepare);
 }
 
 TEST_F(EstimatorTest, MeasuredGarnetRedConvergesWithEveryMethod) {

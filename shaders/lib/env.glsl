@@ -1,5 +1,7 @@
 // The environment maps: radiance lookups, and the env technique (sampleEnv / pdfEnv):
-// importance sampling of the maps' texel distributions, full or MIS-compensated.
+// importance sampling of the maps' texel distributions, full or MIS-compensated. A map's
+// distributions may be on a coarser grid than its texels (EnvMapGpu.distWidth/distHeight): a
+// cell's probability is then spread uniformly in (u, v) over it, and the pdf stays exact.
 #ifndef SRBF_ENV_GLSL
 #define SRBF_ENV_GLSL
 #include "distribution.glsl"
@@ -20,6 +22,12 @@ SRBF_FN vec3 envFromMap(EnvMapGpu e, vec3 d) {
 // The texel (x, y) of map e at lat-long position uv.
 SRBF_FN uvec2 envCell(EnvMapGpu e, vec2 uv) {
     return uvec2(min(uint(uv.x * float(e.width)), e.width - 1u), min(uint(uv.y * float(e.height)), e.height - 1u));
+}
+
+// The cell of map e's sampling distributions (distWidth x distHeight) at position uv.
+SRBF_FN uvec2 envDistCell(EnvMapGpu e, vec2 uv) {
+    return uvec2(min(uint(uv.x * float(e.distWidth)), e.distWidth - 1u),
+                 min(uint(uv.y * float(e.distHeight)), e.distHeight - 1u));
 }
 
 // Radiance arriving from direction w (unit, world space): the sum of every map, each looked
@@ -51,8 +59,8 @@ SRBF_FN float pdfEnv(SCENE_PARAM uint count, bool compensated, vec3 w) {
         float sinTheta = sqrt(d.x * d.x + d.z * d.z);
         if (sinTheta <= 0.0f) continue;
         vec2 uv = directionToLatlong(d);
-        uvec2 c = envCell(e, uv);
-        float pdfUv = distPdfCell(SCENE_DIST envDistOffset(e, compensated), e.width, e.height, c.x, c.y);
+        uvec2 c = envDistCell(e, uv);
+        float pdfUv = distPdfCell(SCENE_DIST envDistOffset(e, compensated), e.distWidth, e.distHeight, c.x, c.y);
         pdf += e.choiceProbability * latlongPdfToSolidAngle(pdfUv, sinTheta);
     }
     return pdf;
@@ -71,8 +79,9 @@ SRBF_FN vec3 envRadiancePdfs(SCENE_PARAM uint count, vec3 w, OUT(vec2) pdfs) {
         radiance += e.radianceScale * vec3(SCENE_ENV_TEXEL(e.firstTexel + c.y * e.width + c.x));
         float sinTheta = sqrt(d.x * d.x + d.z * d.z);
         if (e.choiceProbability > 0.0f && sinTheta > 0.0f) {
-            vec2 pdfUv = vec2(distPdfCell(SCENE_DIST e.distOffset, e.width, e.height, c.x, c.y),
-                              distPdfCell(SCENE_DIST e.compensatedDistOffset, e.width, e.height, c.x, c.y));
+            uvec2 cd = envDistCell(e, uv);
+            vec2 pdfUv = vec2(distPdfCell(SCENE_DIST e.distOffset, e.distWidth, e.distHeight, cd.x, cd.y),
+                              distPdfCell(SCENE_DIST e.compensatedDistOffset, e.distWidth, e.distHeight, cd.x, cd.y));
             pdfs += e.choiceProbability * vec2(latlongPdfToSolidAngle(pdfUv.x, sinTheta), latlongPdfToSolidAngle(pdfUv.y, sinTheta));
         }
     }
@@ -87,7 +96,7 @@ SRBF_FN bool sampleEnvDirection(SCENE_PARAM uint count, bool compensated, vec3 u
         EnvMapGpu e = SCENE_ENVMAP(m);
         if (u.x >= e.choiceLo && u.x < e.choiceHi) {
             float pdfUv;
-            vec2 uv = distSample(SCENE_DIST envDistOffset(e, compensated), e.width, e.height, vec2(u.y, u.z), pdfUv);
+            vec2 uv = distSample(SCENE_DIST envDistOffset(e, compensated), e.distWidth, e.distHeight, vec2(u.y, u.z), pdfUv);
             wi = envFromMap(e, latlongToDirection(uv));
             return true;
         }
@@ -112,11 +121,12 @@ SRBF_FN bool sampleEnvRadiance(SCENE_PARAM uint count, bool compensated, vec3 u,
     pdfs = vec2(0.0f);
     if (!(e.choiceProbability > 0.0f)) return false;
     float pdfUv;
-    vec2 uv = distSample(SCENE_DIST envDistOffset(e, compensated), e.width, e.height, vec2(u.y, u.z), pdfUv);
+    vec2 uv = distSample(SCENE_DIST envDistOffset(e, compensated), e.distWidth, e.distHeight, vec2(u.y, u.z), pdfUv);
     wi = envFromMap(e, latlongToDirection(uv));
     uvec2 c = envCell(e, uv);
     L = e.radianceScale * vec3(SCENE_ENV_TEXEL(e.firstTexel + c.y * e.width + c.x));
-    float other = distPdfCell(SCENE_DIST envDistOffset(e, !compensated), e.width, e.height, c.x, c.y);
+    uvec2 cd = envDistCell(e, uv);
+    float other = distPdfCell(SCENE_DIST envDistOffset(e, !compensated), e.distWidth, e.distHeight, cd.x, cd.y);
     float sinTheta = sin(kPi * uv.y);
     if (sinTheta > 0.0f) {
         vec2 pdfsUv = compensated ? vec2(other, pdfUv) : vec2(pdfUv, other);

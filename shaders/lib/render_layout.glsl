@@ -190,9 +190,10 @@ struct EnvMapGpu {
     float choiceLo;           // [choiceLo, choiceHi) of the map-choice CDF (zero width: never sampled)
     float choiceHi;
     uint compensatedDistOffset;  // its MIS-compensated distribution (envDistOffset); the map-choice
-    uint pad0;                   // probabilities are the same for both distributions
-    uint pad1;
-    uint pad2;
+                                 // probabilities are the same for both distributions
+    uint distWidth;              // the distributions' grid: width x height, or coarser (each cell
+    uint distHeight;             // the texels it overlaps; uniform in (u, v) inside it)
+    uint pad0;
 };
 
 struct TriangleAttr {

@@ -1,5 +1,6 @@
 #include "render/distribution.h"
 
+#include <algorithm>
 #include <stdexcept>
 
 namespace srbf::render {
@@ -39,6 +40,46 @@ double appendDistribution2D(std::span<const double> weights, std::uint32_t width
     const double total = appendCdf(rows.data(), height, out);
     for (std::uint32_t y = 0; y < height; ++y) appendCdf(&weights[std::size_t(y) * width], width, out);
     return total;
+}
+
+namespace {
+
+// Resamples n cells of [0, 1) (in[0], in[stride], ...) into m: out[X] gets each in[x] in
+// proportion to the share of cell x's interval that lies in cell X's.
+std::vector<double> resampleCells(const double* in, std::size_t stride, std::uint32_t n, std::uint32_t m) {
+    std::vector<double> out(m, 0.0);
+    std::uint32_t X = 0;
+    for (std::uint32_t x = 0; x < n; ++x) {
+        // Cell x is [x m, (x + 1) m) in units of 1 / (n m); cell X is [X n, (X + 1) n).
+        std::uint64_t lo = std::uint64_t(x) * m;
+        const std::uint64_t hi = lo + m;
+        while (lo < hi) {
+            const std::uint64_t end = std::min<std::uint64_t>(hi, std::uint64_t(X + 1) * n);
+            out[X] += in[std::size_t(x) * stride] * double(end - lo) / double(m);
+            lo = end;
+            if (lo == std::uint64_t(X + 1) * n && X + 1 < m) ++X;
+        }
+    }
+    return out;
+}
+
+}  // namespace
+
+std::vector<double> resampleGrid(std::span<const double> weights, std::uint32_t width, std::uint32_t height,
+                                 std::uint32_t outWidth, std::uint32_t outHeight) {
+    if (width == 0 || height == 0 || outWidth == 0 || outHeight == 0 || weights.size() != std::size_t(width) * height)
+        throw std::invalid_argument("resampleGrid: weights do not match the grid");
+    std::vector<double> rows(std::size_t(outWidth) * height);  // each row to outWidth cells
+    for (std::uint32_t y = 0; y < height; ++y) {
+        const std::vector<double> r = resampleCells(&weights[std::size_t(y) * width], 1, width, outWidth);
+        std::copy(r.begin(), r.end(), rows.begin() + std::ptrdiff_t(std::size_t(y) * outWidth));
+    }
+    std::vector<double> out(std::size_t(outWidth) * outHeight);
+    for (std::uint32_t x = 0; x < outWidth; ++x) {
+        const std::vector<double> c = resampleCells(&rows[x], outWidth, height, outHeight);
+        for (std::uint32_t y = 0; y < outHeight; ++y) out[std::size_t(y) * outWidth + x] = c[y];
+    }
+    return out;
 }
 
 }  // namespace srbf::render

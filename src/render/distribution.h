@@ -13,4 +13,10 @@ namespace srbf::render {
 double appendDistribution2D(std::span<const double> weights, std::uint32_t width, std::uint32_t height,
                             std::vector<float>& out);
 
+// Resamples a width x height grid of weights (row-major) to outWidth x outHeight cells of the
+// same unit square: each output cell gets every input cell's weight in proportion to the share
+// of that cell's area that lies in it (sums are preserved).
+std::vector<double> resampleGrid(std::span<const double> weights, std::uint32_t width, std::uint32_t height,
+                                 std::uint32_t outWidth, std::uint32_t outHeight);
+
 }  // namespace srbf::render

@@ -3,6 +3,9 @@
 #include "io/files.h"
 
 #include <algorithm>
+#include <glm/gtc/packing.hpp>
+#include <span>
+#include <string>
 #include <cstddef>
 #include <cmath>
 #include <vector>
@@ -28,7 +31,33 @@ static_assert(offsetof(MaterialGpu, kind) == 12 && offsetof(MaterialGpu, firstLo
 static_assert(offsetof(EnvMapGpu, firstTexel) == 48 && offsetof(EnvMapGpu, compensatedDistOffset) == 80, "EnvMapGpu's std430 offsets");
 static_assert(sizeof(TriangleAttr) == 48, "TriangleAttr must match std430");
 
-PreparedScene prepareScene(const scene::Scene& scene, std::vector<io::Image>* envImages) {
+namespace {
+
+std::string mebibytes(std::uint64_t bytes) {
+    char s[32];
+    std::snprintf(s, sizeof s, "%.1f MiB", double(bytes) / double(1u << 20));
+    return s;
+}
+
+// Rounds a map's texels to half floats after dividing them by 2^k, k bringing the largest value
+// into [2^14, 2^15) (or 0 for a black map); returns 2^k and counts the non-zero values that
+// half flushes to 0.
+float roundToHalf(std::span<glm::vec4> texels, std::size_t& flushed) {
+    float largest = 0.0f;
+    for (const glm::vec4& t : texels) largest = std::max({largest, t.x, t.y, t.z});
+    const float scale = largest > 0.0f ? std::ldexp(1.0f, std::ilogb(largest) - 14) : 1.0f;
+    for (glm::vec4& t : texels)
+        for (int c = 0; c < 3; ++c) {
+            const float h = glm::unpackHalf1x16(glm::packHalf1x16(t[c] / scale));
+            if (h == 0.0f && t[c] > 0.0f) ++flushed;
+            t[c] = h;
+        }
+    return scale;
+}
+
+}  // namespace
+
+PreparedScene prepareScene(const scene::Scene& scene, std::vector<io::Image>* envImages, const PrepareOptions& options) {
     PreparedScene p;
     p.camera = scene.camera;
     const glm::vec3 view = scene.camera.target - scene.camera.eye;
@@ -112,7 +141,19 @@ PreparedScene prepareScene(const scene::Scene& scene, std::vector<io::Image>* en
                 weights[std::size_t(y) * std::size_t(img.width) + std::size_t(x)] = w;
                 power += w;
             }
-        appendDistribution2D(weights, std::uint32_t(img.width), std::uint32_t(img.height), p.dist);
+        // The sampling grid: the texels', halved until it has at most maxEnvSamplingCells cells.
+        std::uint32_t dw = g.width, dh = g.height;
+        while (std::uint64_t(dw) * dh > std::max<std::uint64_t>(options.maxEnvSamplingCells, 1) && (dw > 1 || dh > 1)) {
+            dw = (dw + 1) / 2;
+            dh = (dh + 1) / 2;
+        }
+        g.distWidth = dw;
+        g.distHeight = dh;
+        auto appendOnGrid = [&](const std::vector<double>& w) {
+            if (dw == g.width && dh == g.height) appendDistribution2D(w, dw, dh, p.dist);
+            else appendDistribution2D(resampleGrid(w, g.width, g.height, dw, dh), dw, dh, p.dist);
+        };
+        appendOnGrid(weights);
         // The MIS-compensated distribution: luminance minus its mean over the sphere, clamped at
         // 0 (a map with nothing above its mean, a constant one, keeps the full distribution).
         const double mean = power / (4.0 * kPi);
@@ -128,11 +169,30 @@ PreparedScene prepareScene(const scene::Scene& scene, std::vector<io::Image>* en
         g.compensatedDistOffset = g.distOffset;
         if (compensatedSum > 0.0) {
             g.compensatedDistOffset = std::uint32_t(p.dist.size());
-            appendDistribution2D(weights, std::uint32_t(img.width), std::uint32_t(img.height), p.dist);
+            appendOnGrid(weights);
         }
         g.choiceProbability = float(power * double(std::abs(e.scale)));  // normalised below
         p.envmaps.push_back(g);
         if (envImages) envImages->push_back(std::move(img));
+    }
+    // Half-float texels (PrepareOptions::envTexels), then each map's memory.
+    p.envTexelsHalf = options.envTexels == EnvTexels::Half ||
+                      (options.envTexels == EnvTexels::Auto && p.envTexels.size() > kHalfEnvTexelsAbove);
+    for (std::size_t m = 0; m < p.envmaps.size(); ++m) {
+        EnvMapGpu& g = p.envmaps[m];
+        const std::uint64_t texels = std::uint64_t(g.width) * g.height;
+        std::size_t flushed = 0;
+        if (p.envTexelsHalf)
+            g.radianceScale *= roundToHalf(std::span<glm::vec4>(p.envTexels).subspan(g.firstTexel, texels), flushed);
+        const std::uint64_t distBytes = 4 * ((std::uint64_t(g.distWidth) + 1) * g.distHeight + g.distHeight + 1);
+        std::printf("env map %s: %ux%u, texels %s (%s floats), sampling on %ux%u (%s%s)\n",
+                     scene.envmaps[m].file.string().c_str(), g.width, g.height,
+                     mebibytes(texels * (p.envTexelsHalf ? 8 : 16)).c_str(), p.envTexelsHalf ? "half" : "32-bit",
+                     g.distWidth, g.distHeight, mebibytes(distBytes).c_str(),
+                     g.compensatedDistOffset != g.distOffset ? " each, full and compensated" : "");
+        if (flushed > 0)
+            std::fprintf(stderr, "srbf: %s: %zu texel values below half-float range flushed to 0\n",
+                         scene.envmaps[m].file.string().c_str(), flushed);
     }
     // Map-choice probabilities and their CDF intervals.
     double totalPower = 0.0;

@@ -17,7 +17,8 @@ struct PreparedScene {
     accel::Bvh bvh;
     std::vector<TriangleAttr> attrs;
     std::vector<MaterialGpu> materials;
-    std::vector<glm::vec4> envTexels;
+    std::vector<glm::vec4> envTexels;  // as the kernels read them (half-rounded where envTexelsHalf)
+    bool envTexelsHalf = false;         // the GPU holds envTexels as half floats (PrepareOptions)
     std::vector<EnvMapGpu> envmaps;
     std::vector<float> dist;        // every sampling distribution (distribution.glsl layout)
     std::vector<float> brdfTexels;  // every measured BRDF table, RGB interleaved
@@ -84,13 +85,31 @@ using fit::SrbfLobe;
 void setSrbfLobes(PreparedScene& scene, const std::vector<SrbfLobe>& envWorld,
                   const std::vector<std::vector<std::vector<SrbfLobe>>>& materialBins);
 
+// How prepareScene stores the environment maps (render's --env-texels, --env-sampling-cells).
+enum class EnvTexels { Auto, Float, Half };
+// Auto stores half floats once the scene's maps hold more texels than this (8192 x 4096; as
+// 32-bit floats, 512 MiB): a 16384 x 8192 map takes 2 GiB as floats, lavapipe's whole heap.
+constexpr std::uint64_t kHalfEnvTexelsAbove = std::uint64_t(1) << 25;
+// The default most cells of a map's sampling distributions: 4096 x 2048 (34 MB each).
+constexpr std::uint64_t kDefaultEnvSamplingCells = std::uint64_t(1) << 23;
+struct PrepareOptions {
+    // Texels as 32-bit floats, or as half floats of each map divided by a power of two that
+    // brings its largest value into [2^14, 2^15) (folded into its radiance scale: 11
+    // significant bits over a dynamic range of 5e8, smaller values flushed to 0 and counted).
+    EnvTexels envTexels = EnvTexels::Auto;
+    // A map with more texels builds its sampling distributions on a grid halved (each side,
+    // rounding up) until it has at most this many cells; the pdf stays exact.
+    std::uint64_t maxEnvSamplingCells = kDefaultEnvSamplingCells;
+};
+
 // Reads the environment maps (texel policy of srbf::io::readImage: NaN/Inf is an error,
 // negative texels are clamped and reported on stderr), builds their sampling distributions
 // (luminance x sin theta per texel; maps chosen in proportion to their scaled power), loads the
 // measured BRDFs (io::loadMeasured) with their sampling distributions, and builds the BVH.
 // envImages, if given, receives the decoded maps (in scene order), so that the SRBF fits need
-// not decode them again (prepareSrbfLobes).
-PreparedScene prepareScene(const scene::Scene& scene, std::vector<io::Image>* envImages = nullptr);
+// not decode them again (prepareSrbfLobes). Prints each map's and measured table's memory.
+PreparedScene prepareScene(const scene::Scene& scene, std::vector<io::Image>* envImages = nullptr,
+                           const PrepareOptions& options = {});
 
 // Push constants for a pass of `samples` samples starting at sample `firstSample`.
 RenderPush makeRenderPush(const PreparedScene& scene, const RenderOptions& options, std::uint32_t firstSample,

@@ -8,6 +8,8 @@
 #include <array>
 #include <stdexcept>
 
+#include <glm/gtc/packing.hpp>
+
 #include "spv/render.spv.h"
 #include "spv/render_brdf.spv.h"
 #include "spv/render_brdf_srbf.spv.h"
@@ -34,6 +36,15 @@ gpu::Buffer texels(gpu::Context& ctx, const std::vector<T>& items, VkFormat form
 std::vector<glm::vec4> rgbaTexels(const std::vector<float>& rgb) {
     std::vector<glm::vec4> out(rgb.size() / 3);
     for (std::size_t i = 0; i < out.size(); ++i) out[i] = glm::vec4(rgb[3 * i], rgb[3 * i + 1], rgb[3 * i + 2], 0.0f);
+    return out;
+}
+
+// Texels as RGBA16F (PreparedScene::envTexelsHalf: their values are already half floats).
+std::vector<glm::u16vec4> halfTexels(const std::vector<glm::vec4>& texels) {
+    std::vector<glm::u16vec4> out(texels.size());
+    for (std::size_t i = 0; i < out.size(); ++i)
+        out[i] = glm::u16vec4(glm::packHalf1x16(texels[i].x), glm::packHalf1x16(texels[i].y),
+                              glm::packHalf1x16(texels[i].z), glm::packHalf1x16(texels[i].w));
     return out;
 }
 
@@ -178,7 +189,8 @@ Renderer::Renderer(gpu::Context& context, const PreparedScene& scene)
       tris_(texels(context, scene.bvh.tris, VK_FORMAT_R32G32B32A32_UINT)),
       attrs_(storage(context, scene.attrs)),
       materials_(storage(context, scene.materials)),
-      envTexels_(texels(context, scene.envTexels, VK_FORMAT_R32G32B32A32_SFLOAT)),
+      envTexels_(scene.envTexelsHalf ? texels(context, halfTexels(scene.envTexels), VK_FORMAT_R16G16B16A16_SFLOAT)
+                                     : texels(context, scene.envTexels, VK_FORMAT_R32G32B32A32_SFLOAT)),
       envmaps_(storage(context, scene.envmaps)),
       dist_(texels(context, scene.dist, VK_FORMAT_R32_SFLOAT)),
       brdfTexels_(texels(context, rgbaTexels(scene.brdfTexels), VK_FORMAT_R32G32B32A32_SFLOAT)),

@@ -76,6 +76,8 @@ std::vector<fit::SrbfLobe> envLobes(const scene::EnvMap& e, const io::Image& map
     }
     std::ostringstream settings;
     settings << "env v3 lobes=" << s.envLobes << " max_error=" << s.envMaxError;
+    const bool capped = map.width > s.envFitWidth;  // (keys of maps fitted whole are unchanged)
+    if (capped) settings << " fit_width=" << s.envFitWidth;
     const std::filesystem::path file = dir / ("env-" + key(fit::hashImage(map), settings.str()) + ".lobes");
     const auto cached = !s.useCache ? std::nullopt
                                     : readCacheEntry<fit::EnvLobeFile>(file, &fit::readEnvLobeFile, [&](const fit::EnvLobeFile& f) {
@@ -94,8 +96,10 @@ std::vector<fit::SrbfLobe> envLobes(const scene::EnvMap& e, const io::Image& map
     fit::EnvFitOptions options;
     options.lobes = s.envLobes;
     options.maxError = s.envMaxError;
+    if (capped) options.refineWidth = s.envFitWidth;
     const auto start = std::chrono::steady_clock::now();
-    std::printf("srbf: %s: fitting %d env lobes (no cached fit)...\n", e.file.string().c_str(), s.envLobes);
+    std::printf("srbf: %s: fitting %d env lobes (no cached fit%s)...\n", e.file.string().c_str(), s.envLobes,
+                capped ? (", on its pyramid up to " + std::to_string(s.envFitWidth) + " wide").c_str() : "");
     std::fflush(stdout);
     const fit::EnvFitResult r = fit::fitEnv(map, options);
     std::printf("srbf: %s: %zu env lobes, relative error %.4f, %.1f s\n", e.file.string().c_str(), r.lobes.size(),

@@ -18,6 +18,10 @@ namespace srbf::render {
 struct SrbfFitSettings {
     int envLobes = 100;       // M (with envMaxError > 0: the most the search may use)
     double envMaxError = 0;   // > 0: the smallest M reaching this relative error
+    // A map wider than this is fitted on its pyramid up to this width (fit::EnvFitOptions::
+    // refineWidth), its error reported on the full map: an 8192 x 4096 map fits in 43 s instead
+    // of 265 s (README).
+    int envFitWidth = 2048;
     int brdfLobes = 5;        // N per theta_o bin
     int brdfBins = 32;        // theta_o bins
     std::filesystem::path cacheDir;  // empty: defaultCacheDir()
