@@ -42,7 +42,7 @@ srbf_test(test_fuzz SOURCES test_fuzz.cpp LIBS srbf_scene srbf_io srbf_fit LABEL
 # -DSRBF_LIBFUZZER=ON (top-level CMakeLists.txt): one libFuzzer binary per target, fuzz_<target>;
 # run e.g. `build-fuzz/tests/fuzz_scene -max_total_time=600 CORPUS_DIR`.
 if(SRBF_LIBFUZZER)
-  foreach(target scene gltf ply ply_ascii obj exr hdr cornell rgl brdf_lobes env_lobes)
+  foreach(target scene gltf ply ply_ascii obj exr hdr cornell merl rgl brdf_lobes env_lobes)
     add_executable(fuzz_${target} test_fuzz.cpp)
     target_link_libraries(fuzz_${target} PRIVATE srbf_scene srbf_io srbf_fit)
     target_compile_definitions(fuzz_${target} PRIVATE SRBF_LIBFUZZER SRBF_FUZZ_TARGET="${target}"

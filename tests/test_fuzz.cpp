@@ -118,6 +118,7 @@ struct Target {
     const char* extension;  // of the file the reader is given
     std::function<Bytes()> seed;
     std::function<void(const fs::path&)> read;
+    int iterations = 2000;  // of the test (SRBF_FUZZ_ITERATIONS overrides every target's)
 };
 
 const std::vector<Target>& targets() {
@@ -184,6 +185,18 @@ const std::vector<Target>& targets() {
              return text(out);
          },
          [](const fs::path& p) { (void)srbf::io::readCornellSamples(p); }},
+        {"merl", ".binary",
+         [] {
+             // A MERL file of a smooth made-up BRDF (every file has MERL's exact size): most
+             // mutants change the size and must be refused by it, the rest parsed whole.
+             const srbf::io::BrdfTable t = srbf::io::tabulate(
+                 90, 90, 180, [](const glm::dvec3& wi, const glm::dvec3& wo) { return glm::dvec3(0.1 + 0.05 * wi.z * wo.z); },
+                 "fuzz seed");
+             const fs::path p = fuzzDir() / "seed_table.binary";
+             srbf::io::writeMerl(p, t);
+             return readBytes(p);
+         },
+         [](const fs::path& p) { (void)srbf::io::loadMerl(p); }, 40},
         {"rgl", ".bsdf",
          [] {
              // A small isotropic RGB file: 2 measured theta_o, 3 x 3 and 4 x 4 grids.
@@ -324,7 +337,7 @@ TEST_P(Fuzz, ReaderSurvivesMutatedInputs) {
     writeBytes(p, seed);
     ASSERT_NO_THROW(t.read(p)) << t.name << ": the seed is not a valid input";
     const char* env = std::getenv("SRBF_FUZZ_ITERATIONS");
-    const int iterations = env ? std::atoi(env) : 2000;
+    const int iterations = env ? std::atoi(env) : t.iterations;
     std::mt19937 rng(std::uint32_t(std::hash<std::string>{}(t.name)));
     Bytes current = seed;
     for (int i = 0; i < iterations; ++i) {
@@ -336,6 +349,6 @@ TEST_P(Fuzz, ReaderSurvivesMutatedInputs) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Readers, Fuzz, ::testing::Values("scene", "gltf", "ply", "ply_ascii", "obj", "exr", "hdr", "cornell",
-                                                            "rgl", "brdf_lobes", "env_lobes"),
+                                                            "merl", "rgl", "brdf_lobes", "env_lobes"),
                          [](const ::testing::TestParamInfo<std::string>& info) { return info.param; });
 #endif
