@@ -3,12 +3,13 @@
 #include "io/files.h"
 
 #include <algorithm>
-#include <glm/gtc/packing.hpp>
-#include <span>
-#include <string>
 #include <cstddef>
 #include <cmath>
+#include <span>
+#include <string>
 #include <vector>
+
+#include <glm/gtc/packing.hpp>
 
 #include "lib/latlong.glsl"
 #include <cstdio>
@@ -101,6 +102,10 @@ PreparedScene prepareScene(const scene::Scene& scene, std::vector<io::Image>* en
             g.nPhiD = table.nPhiD;
             g.firstTexel = base;
             loaded.emplace_back(m.file, g);
+            std::printf("material %s: %s, table %ux%ux%u (%s), sampling distributions %s\n", m.name.c_str(),
+                        m.file.string().c_str(), table.nThetaH, table.nThetaD, table.nPhiD,
+                        mebibytes(std::uint64_t(table.rgb.size() / 3) * 16).c_str(),
+                        mebibytes(std::uint64_t(p.dist.size() - offset) * 4).c_str());
         }
         p.materials.push_back(g);
     }
@@ -186,10 +191,10 @@ PreparedScene prepareScene(const scene::Scene& scene, std::vector<io::Image>* en
             g.radianceScale *= roundToHalf(std::span<glm::vec4>(p.envTexels).subspan(g.firstTexel, texels), flushed);
         const std::uint64_t distBytes = 4 * ((std::uint64_t(g.distWidth) + 1) * g.distHeight + g.distHeight + 1);
         std::printf("env map %s: %ux%u, texels %s (%s floats), sampling on %ux%u (%s%s)\n",
-                     scene.envmaps[m].file.string().c_str(), g.width, g.height,
-                     mebibytes(texels * (p.envTexelsHalf ? 8 : 16)).c_str(), p.envTexelsHalf ? "half" : "32-bit",
-                     g.distWidth, g.distHeight, mebibytes(distBytes).c_str(),
-                     g.compensatedDistOffset != g.distOffset ? " each, full and compensated" : "");
+                    scene.envmaps[m].file.string().c_str(), g.width, g.height,
+                    mebibytes(texels * (p.envTexelsHalf ? 8 : 16)).c_str(), p.envTexelsHalf ? "half" : "32-bit",
+                    g.distWidth, g.distHeight, mebibytes(distBytes).c_str(),
+                    g.compensatedDistOffset != g.distOffset ? " each, full and compensated" : "");
         if (flushed > 0)
             std::fprintf(stderr, "srbf: %s: %zu texel values below half-float range flushed to 0\n",
                          scene.envmaps[m].file.string().c_str(), flushed);
