@@ -231,6 +231,12 @@ TEST(Rgl, BrokenFilesAreClearErrors) {
     expectError("nan", with("vndf", floats("vndf", {1, 7, 48, 48}, vndf)), "field \"vndf\" value 100");
     expectError("sigma_zero", with("sigma", floats("sigma", {2, 4}, {1, 1, 0, 1, 1, 1, 1, 1})), "zero value");
     expectError("jacobian", with("jacobian", bytes("jacobian", std::string("\x00", 1))), "jacobian flag 0");
+    // Found by fuzzing (UBSan): an empty theta_i (a zero-length copy from nowhere), and a VNDF
+    // so faint that its slices' 1 / integral overflows float (then inf densities and NaN
+    // coordinates, which became cell indices).
+    expectError("theta_empty", with("theta_i", floats("theta_i", {0}, {})), "at least one value");
+    expectError("vndf_faint", with("vndf", floats("vndf", {1, 7, 48, 48}, std::vector<float>(7 * 48 * 48, 1e-44f))),
+                "integrates to 0");
     std::vector<TensorField> missing(good.begin(), good.end() - 1);
     expectError("missing", tensorFile(missing), "no field \"jacobian\"");
     EXPECT_THROW(io::loadMeasured(tmpDir() / "material.xyz"), io::BrdfError);

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <map>
 #include <numbers>
 
@@ -31,6 +32,9 @@ double solveLinear(double a0, double a1, double s) {
     const double d = a0 + std::sqrt(std::max(0.0, a0 * a0 + 2.0 * s * (a1 - a0)));
     return d > 0.0 ? std::clamp(2.0 * s / d, 0.0, 1.0) : 0.0;
 }
+
+// p clamped to [0, 1], NaN (from a degenerate file's slices) to 0, before it becomes a cell index.
+double unitClamp(double p) { return p >= 0.0 ? std::min(p, 1.0) : 0.0; }
 
 double theta2u(double theta) { return std::sqrt(std::max(0.0, theta) * (2.0 / kPiD)); }
 double phi2u(double phi) { return phi * (0.5 / kPiD) + 0.5; }
@@ -127,7 +131,7 @@ public:
     // A float32 field's values, each finite and within [lo, kMaxInputValue].
     std::vector<float> floats(const std::string& name, const Field& f, double lo) const {
         std::vector<float> v(f.bytes / 4);
-        std::memcpy(v.data(), bytes_.data() + f.offset, v.size() * 4);
+        if (!v.empty()) std::memcpy(v.data(), bytes_.data() + f.offset, v.size() * 4);
         for (std::size_t i = 0; i < v.size(); ++i)
             if (!(v[i] >= lo && std::abs(v[i]) <= kMaxInputValue))
                 fail("field \"" + name + "\" value " + std::to_string(i) + " is " + std::to_string(v[i]) +
@@ -189,7 +193,9 @@ Warp2D::Warp2D(std::span<const float> data, std::uint32_t nx, std::uint32_t ny, 
             sum += 0.5 * (double(cond[(y + 1) * nx_ - 1]) + double(cond[(y + 2) * nx_ - 1]));
             marg[y + 1] = float(sum);
         }
-        if (!(sum > 0.0)) throw BrdfError("a distribution slice integrates to 0");
+        // (A slice too small to normalise in float is as degenerate: its 1 / sum would be inf.)
+        if (!(sum > 0.0) || !(1.0 / sum < double(std::numeric_limits<float>::max())))
+            throw BrdfError("a distribution slice integrates to 0");
         const float norm = float(1.0 / sum);
         for (std::size_t i = 0; i < n; ++i) {
             cond[i] *= norm;
@@ -229,7 +235,7 @@ double Warp2D::lookup(const std::vector<float>& a, const Slices& s, std::size_t 
 
 double Warp2D::eval(glm::dvec2 p, std::span<const double> param) const {
     const Slices s = slices(param);
-    const double x = std::clamp(p.x, 0.0, 1.0) * (nx_ - 1), y = std::clamp(p.y, 0.0, 1.0) * (ny_ - 1);
+    const double x = unitClamp(p.x) * (nx_ - 1), y = unitClamp(p.y) * (ny_ - 1);
     const std::uint32_t col = std::min(std::uint32_t(x), nx_ - 2), row = std::min(std::uint32_t(y), ny_ - 2);
     const double tx = x - col, ty = y - row;
     const std::size_t at = std::size_t(row) * nx_ + col, size = std::size_t(nx_) * ny_;
@@ -265,7 +271,7 @@ Warp2D::Sample Warp2D::sample(glm::dvec2 u, std::span<const double> param) const
 Warp2D::Sample Warp2D::invert(glm::dvec2 p, std::span<const double> param) const {
     const Slices s = slices(param);
     const std::size_t size = std::size_t(nx_) * ny_;
-    const double x = std::clamp(p.x, 0.0, 1.0) * (nx_ - 1), y = std::clamp(p.y, 0.0, 1.0) * (ny_ - 1);
+    const double x = unitClamp(p.x) * (nx_ - 1), y = unitClamp(p.y) * (ny_ - 1);
     const std::uint32_t col = std::min(std::uint32_t(x), nx_ - 2), row = std::min(std::uint32_t(y), ny_ - 2);
     const double tx = x - col, ty = y - row;
     const std::size_t rowAt = std::size_t(row) * nx_, at = rowAt + col;
@@ -392,8 +398,15 @@ double RglBsdf::pdf(glm::dvec3 wi, glm::dvec3 wo) const {
 
 BrdfTable loadRgl(const std::filesystem::path& path) {
     const RglBsdf bsdf(path);
-    return tabulate(kMerlThetaH, kMerlThetaD, kMerlPhiD,
-                    [&](const glm::dvec3& wi, const glm::dvec3& wo) { return bsdf.eval(wi, wo); }, path.string());
+    return tabulate(
+        kMerlThetaH, kMerlThetaD, kMerlPhiD,
+        [&](const glm::dvec3& wi, const glm::dvec3& wo) {
+            const glm::dvec3 f = bsdf.eval(wi, wo);
+            if (!(std::isfinite(f.x) && std::isfinite(f.y) && std::isfinite(f.z) && std::max({f.x, f.y, f.z}) <= kMaxInputValue))
+                throw BrdfError(path.string() + ": the BSDF evaluates to a non-finite or huge value (degenerate tables)");
+            return f;
+        },
+        path.string());
 }
 
 }  // namespace srbf::io
