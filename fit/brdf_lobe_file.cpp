@@ -95,13 +95,9 @@ BrdfLobeFile readBrdfLobes(std::istream& in, const std::string& name) {
     {
         const auto settings = p.group(fields, "settings");
         f.lobes = settings.number<int>("lobes");
-        f.lambdaMin = settings.number<float>("lambda_min");
-        f.lambdaMax = settings.number<float>("lambda_max");
-        f.maxRounds = settings.number<int>("max_rounds");
-        f.threshold = settings.number<double>("threshold");
+        readOptimiserSettings(settings, f.lambdaMin, f.lambdaMax, f.maxRounds, f.threshold);
         if (f.lobes < 1 || f.lobes > kMaxBrdfLobes)
             p.fail("settings: lobes " + std::to_string(f.lobes) + " out of range (1.." + std::to_string(kMaxBrdfLobes) + ")");
-        if (!(f.lambdaMin > 0 && f.lambdaMax > f.lambdaMin)) p.fail("settings: bad sharpness bounds");
     }
     if (binCount != f.layout.bins)
         p.fail("bin_count " + std::to_string(binCount) + " does not match layout bins=" + std::to_string(f.layout.bins));

@@ -81,12 +81,8 @@ EnvLobeFile readEnvLobes(std::istream& in, const std::string& name) {
         const auto settings = p.group(fields, "settings");
         f.requestedLobes = settings.number<int>("lobes");
         f.maxError = settings.number<double>("max_error");
-        f.lambdaMin = settings.number<float>("lambda_min");
-        f.lambdaMax = settings.number<float>("lambda_max");
-        f.maxRounds = settings.number<int>("max_rounds");
-        f.threshold = settings.number<double>("threshold");
+        readOptimiserSettings(settings, f.lambdaMin, f.lambdaMax, f.maxRounds, f.threshold);
         f.init = settings.text("init");
-        if (!(f.lambdaMin > 0 && f.lambdaMax > f.lambdaMin)) p.fail("settings: bad sharpness bounds");
     }
 
     f.lobes.reserve(std::size_t(count));

@@ -181,4 +181,15 @@ private:
     int line_ = 0;
 };
 
+// The optimiser settings both lobe files record in their `settings` group: the sharpness bounds
+// (positive, ordered), the round limit and the stopping threshold.
+template <class Group>
+void readOptimiserSettings(const Group& settings, float& lambdaMin, float& lambdaMax, int& maxRounds, double& threshold) {
+    lambdaMin = settings.template number<float>("lambda_min");
+    lambdaMax = settings.template number<float>("lambda_max");
+    maxRounds = settings.template number<int>("max_rounds");
+    threshold = settings.template number<double>("threshold");
+    if (!(lambdaMin > 0 && lambdaMax > lambdaMin)) settings.parser.fail(settings.name + ": bad sharpness bounds");
+}
+
 }  // namespace srbf::fit
