@@ -73,7 +73,7 @@ std::string settingsKey(const RenderArgs& a, const render::RenderOptions& o, con
     s << "scene=" << a.scene << " inputs=" << std::hex << inputsHash << " lobes=" << lobes.value << std::dec << " size=" << cam.width << "x" << cam.height << " method=" << a.method
       << " sampler=" << a.sampler << " seed=" << o.seed << " spp_per_pass=" << o.sppPerPass << " heuristic=" << a.heuristic
       << " mis_compensation=" << o.misCompensation << " keep=" << o.keepProducts << " srbf_technique=" << a.srbfTechnique
-      << " brdf_cosine_share=" << a.brdfCosineShare << " env_texels=" << a.envTexels
+      << " brdf_cosine_share=" << a.brdfCosineShare << " env_texels=" << a.envTexels << " brdf_lookup=" << a.brdfLookup
       << " env_sampling_cells=" << a.envSamplingCells << " srbf_env_share=" << o.srbfEnvShare
       << " srbf_min_sharpness=" << o.srbfMinBrdfSharpness
       << " candidates=" << o.risCandidates << " ris_target=" << a.risTarget << " ris_picks=" << o.risPicks

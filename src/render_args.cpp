@@ -103,6 +103,11 @@ void addRenderArgs(CLI::App* cmd, RenderArgs& args, bool withMethod) {
         ->check(CLI::Range(1, 1024));
     cmd->add_option("--cache", args.cache, "srbf: fit cache folder (default $SRBF_CACHE, $XDG_CACHE_HOME/srbf or ~/.cache/srbf)");
     cmd->add_flag("--no-cache", args.noCache, "srbf: always fit, never read or write the cache");
+    cmd->add_option("--brdf-lookup", args.brdfLookup,
+                    "measured BRDF tables: linear (trilinear between cell centres) or nearest (the cell's value, as "
+                    "MERL's reader)")
+        ->capture_default_str()
+        ->check(CLI::IsMember({"linear", "nearest"}));
     cmd->add_option("--env-texels", args.envTexels,
                     "env map radiance on the device: float (32-bit), half (16-bit, scaled per map by a power of two), "
                     "or auto (half once the maps hold more than 8192 x 4096 texels)")
@@ -159,6 +164,7 @@ render::PreparedScene loadPreparedScene(const RenderArgs& args, bool fitLobes,
                         : args.envTexels == "float" ? render::EnvTexels::Float
                                                     : render::EnvTexels::Auto;
     prepare.maxEnvSamplingCells = args.envSamplingCells;
+    prepare.brdfLookup = args.brdfLookup == "nearest" ? kBrdfLookupNearest : kBrdfLookupLinear;
     render::PreparedScene prepared = render::prepareScene(scene, fitLobes ? &envImages : nullptr, prepare);
     for (MaterialGpu& m : prepared.materials) m.cosineShare = args.brdfCosineShare;
     std::printf("scene %s: %zu triangles (%zu degenerate dropped), %zu env map(s); BVH %u nodes, depth %u, "

@@ -22,6 +22,7 @@ struct RenderArgs {
     float srbfEnvShare = kSrbfEnvShare, srbfMinSharpness = kSrbfMinBrdfSharpness, srbfCompensation = kSrbfCompensation;
     float brdfCosineShare = kBrdfDefensive;
     std::string envTexels = "auto";
+    std::string brdfLookup = "linear";
     std::uint64_t envSamplingCells = render::kDefaultEnvSamplingCells;
     bool validate = false, noCache = false, misCompensation = false;
     render::SrbfFitSettings fit;

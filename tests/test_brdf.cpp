@@ -102,24 +102,27 @@ AbcFit abcFit(const std::string& name) {
     return {};
 }
 
-// Reciprocity of a table through the shared lookup: fraction of random pairs where
-// f(wi, wo) != f(wo, wi), and the largest relative difference among them.
+// Reciprocity of a table through its lookup: fraction of random pairs where f(wi, wo) and
+// f(wo, wi) differ by more than `tolerance` (relative), and the largest relative difference.
+// The linear lookup's reciprocity holds to float rounding of the coordinates, which a steep
+// measured peak (a factor of 100 between neighbouring cells) turns into ~1e-3 relative.
+constexpr double kLinearReciprocityTolerance = 1e-3;
 struct Reciprocity {
     double mismatchFraction = 0.0;
     double maxRelDiff = 0.0;
 };
-Reciprocity reciprocity(const BrdfTable& t, int n, std::uint64_t seed) {
+Reciprocity reciprocity(const BrdfTable& t, int n, std::uint64_t seed, double tolerance = 0.0) {
     std::mt19937_64 rng(seed);
     int mismatches = 0;
     double maxRel = 0.0;
     for (int k = 0; k < n; ++k) {
         vec3 wi(randomUpper(rng)), wo(randomUpper(rng));
         vec3 a = t.eval(wi, wo), b = t.eval(wo, wi);
-        if (a != b) {
-            ++mismatches;
-            for (int c = 0; c < 3; ++c)
-                maxRel = std::max(maxRel, double(std::abs(a[c] - b[c])) / std::max(1e-30, double(std::max(a[c], b[c]))));
-        }
+        double rel = 0.0;
+        for (int c = 0; c < 3; ++c)
+            if (a[c] != b[c]) rel = std::max(rel, double(std::abs(a[c] - b[c])) / double(std::max(a[c], b[c])));
+        if (rel > tolerance) ++mismatches;
+        maxRel = std::max(maxRel, rel);
     }
     return {double(mismatches) / n, maxRel};
 }
@@ -225,6 +228,56 @@ TEST(BrdfTableLookup, EveryCellCentreMapsBackToItsCell) {
     EXPECT_EQ(wrong, 0u);
 }
 
+TEST(BrdfTableLookup, LinearIsExactForValuesLinearInTheCellCoordinates) {
+    // Cells (ih, id, ip) hold a + b ih + c id + e g(ip + 1/2), g the distance from 1/2 around the
+    // circle of nPhiD (kinks at cell centres, so piecewise linear between them, across the
+    // wrap too): the lookup must return the same function of the query's coordinates, clamped
+    // to the outermost centres in theta_h and theta_d.
+    BrdfTable t;
+    t.nThetaH = 12;
+    t.nThetaD = 10;
+    t.nPhiD = 16;
+    const double n = t.nPhiD;
+    auto g = [&](double x) {
+        const double m = std::fmod(std::fmod(x - 0.5, n) + n, n);
+        return std::min(m, n - m);
+    };
+    auto value = [&](double h, double d, double p) { return 1.0 + 0.01 * h + 0.02 * d + 0.001 * g(p); };
+    for (std::uint32_t ih = 0; ih < t.nThetaH; ++ih)
+        for (std::uint32_t id = 0; id < t.nThetaD; ++id)
+            for (std::uint32_t ip = 0; ip < t.nPhiD; ++ip)
+                for (int c = 0; c < 3; ++c) t.rgb.push_back(float((c + 1) * value(ih, id, ip + 0.5)));
+    const srbf::BrdfTableDesc desc = t.desc();
+    std::mt19937_64 rng(17);
+    double maxRel = 0.0;
+    for (int k = 0; k < 20000; ++k) {
+        const vec3 wi(randomUpper(rng)), wo(randomUpper(rng));
+        const vec3 x = srbf::brdfTableCoords(desc, srbf::brdfHalfDiffAngles(wi, wo));
+        const double want = value(std::clamp(x.x - 0.5, 0.0, t.nThetaH - 1.0), std::clamp(x.y - 0.5, 0.0, t.nThetaD - 1.0), x.z);
+        const vec3 got = t.eval(wi, wo);
+        for (int c = 0; c < 3; ++c) maxRel = std::max(maxRel, std::abs(got[c] / (c + 1) - want) / want);
+    }
+    std::printf("  largest relative error %.2e\n", maxRel);
+    EXPECT_LT(maxRel, 1e-6);
+}
+
+TEST(BrdfTableLookup, LinearLeavesMissingCornersOut) {
+    BrdfTable t = tabulate(8, 8, 16, [](const dvec3&, const dvec3&) { return dvec3(0.1, 0.2, 0.3); }, "constant");
+    // Near the horizon the corners whose centres lie below it are missing: the value stays.
+    std::mt19937_64 rng(23);
+    int checked = 0;
+    for (int k = 0; k < 20000; ++k) {
+        const vec3 wi(randomUpper(rng)), wo(randomUpper(rng));
+        const vec3 v = t.eval(wi, wo);
+        if (!(v.x > 0.0f)) continue;  // every corner missing (grazing pairs)
+        ++checked;
+        EXPECT_NEAR(v.y, 0.2f, 1e-6f);
+    }
+    EXPECT_GT(checked, 19000);
+    std::fill(t.rgb.begin(), t.rgb.end(), kBrdfMissing);
+    EXPECT_EQ(t.eval(vec3(0.0f, 0.0f, 1.0f), glm::normalize(vec3(0.3f, 0.0f, 1.0f))), vec3(0.0f));
+}
+
 // ---- Lambert ----------------------------------------------------------------------------------
 
 TEST(Lambert, AlbedoIsExactAtEveryAngle) {
@@ -286,8 +339,9 @@ TEST(Merl, WriteReadRoundTripIsExact) {
     writeMerl(p2, back);
     EXPECT_TRUE(readBytes(p2) == bytes1) << "write(read(write(t))) differs from write(t)";
 
-    // The file read with the MERL reference lookup agrees with the shared float lookup, except
+    // The file read with the MERL reference lookup agrees with the shared nearest lookup, except
     // where float and double rounding fall on either side of a bin edge.
+    back.lookup = srbf::kBrdfLookupNearest;
     const std::vector<double> raw = readMerlRaw(p1);
     std::mt19937_64 rng(11);
     int n = 200000, differ = 0;
@@ -319,8 +373,14 @@ TEST(Merl, WriteReadRoundTripIsExact) {
     EXPECT_LT(maxRelErrToModel, 1e-6);
 
     Reciprocity r = reciprocity(back, 200000, 21);
-    std::printf("  reciprocity (MERL ABC blue-acrylic): %.2e of pairs differ, max rel diff %.3g\n",
+    std::printf("  reciprocity (MERL ABC blue-acrylic), nearest: %.2e of pairs differ, max rel diff %.3g\n",
                 r.mismatchFraction, r.maxRelDiff);
+    EXPECT_LT(r.mismatchFraction, 1e-3);
+    // Linear: the swapped pair's coordinates differ by float rounding only (phi_d folded by pi).
+    back.lookup = srbf::kBrdfLookupLinear;
+    r = reciprocity(back, 200000, 21, kLinearReciprocityTolerance);
+    std::printf("  reciprocity (MERL ABC blue-acrylic), linear: %.2e of pairs beyond %.0e, max rel diff %.3g\n",
+                r.mismatchFraction, kLinearReciprocityTolerance, r.maxRelDiff);
     EXPECT_LT(r.mismatchFraction, 1e-3);
     fs::remove(p1);
     fs::remove(p2);
@@ -339,8 +399,13 @@ TEST(Merl, NegativeValuesAreMissingData) {
     EXPECT_EQ(back.rgb[3 * cell + 1], -0.5f);  // kept as read
     vec3 wi, wo;
     srbf::brdfDirectionsFromHalfDiff(srbf::brdfTableCellCenter(desc, ih, id, ip), wi, wo);
+    back.lookup = srbf::kBrdfLookupNearest;
     EXPECT_EQ(back.eval(wi, wo), vec3(0.0f));
+    // Linear: the missing corner is left out, the neighbours' value remains.
+    back.lookup = srbf::kBrdfLookupLinear;
+    EXPECT_NEAR(back.eval(wi, wo).y, 0.2f, 1e-6f);
     srbf::brdfDirectionsFromHalfDiff(srbf::brdfTableCellCenter(desc, ih, id, ip + 1), wi, wo);
+    back.lookup = srbf::kBrdfLookupNearest;
     EXPECT_FLOAT_EQ(back.eval(wi, wo).y, 0.2f);
     fs::remove(p);
     // Albedo of the constant 0.1 / 0.2 / 0.3 table is pi times it, less what the cells without
@@ -436,8 +501,13 @@ TEST(Cornell, PaperMaterialsLoadWithAlbedoBelowOne) {
                 EXPECT_LT(a[c], 1.0) << name << " " << deg;
             }
         }
-        Reciprocity r = reciprocity(t, 100000, 31);
-        std::printf("    reciprocity: %.2e of pairs differ, max rel diff %.3g\n", r.mismatchFraction, r.maxRelDiff);
+        Reciprocity r = reciprocity(t, 100000, 31, kLinearReciprocityTolerance);
+        std::printf("    reciprocity, linear: %.2e of pairs beyond %.0e, max rel diff %.3g\n", r.mismatchFraction,
+                    kLinearReciprocityTolerance, r.maxRelDiff);
+        EXPECT_LT(r.mismatchFraction, 1e-3);
+        t.lookup = srbf::kBrdfLookupNearest;
+        r = reciprocity(t, 100000, 31);
+        std::printf("    reciprocity, nearest: %.2e of pairs differ, max rel diff %.3g\n", r.mismatchFraction, r.maxRelDiff);
         EXPECT_LT(r.mismatchFraction, 1e-3);
     }
 }
@@ -531,7 +601,8 @@ TEST(Cornell, TableReproducesTheMeasurementsAndPredictsHeldOutOnesNoWorse) {
         const fs::path p = scenes() / "brdf" / (std::string(name) + ".brdf");
         const std::vector<CornellSample> samples = readCornellSamples(p);
         const srbf::fit::BrdfFitData data = srbf::fit::makeMeasuredBrdfFitData(samples, p.string());
-        const BrdfTable t = loadCornell(p);
+        BrdfTable t = loadCornell(p);
+        t.lookup = srbf::kBrdfLookupNearest;  // the cells themselves
         std::size_t bad = 0;
         for (float v : t.rgb) bad += !(std::isfinite(v) && (v >= 0.0f || v == kBrdfMissing));
         EXPECT_EQ(bad, 0u) << name;
@@ -556,6 +627,33 @@ TEST(Cornell, TableReproducesTheMeasurementsAndPredictsHeldOutOnesNoWorse) {
                     atSamples, loo, looPbrt);
         EXPECT_LT(atSamples, 0.05) << name;
         EXPECT_LE(loo, looPbrt) << name;
+    }
+}
+
+TEST(Cornell, LinearLookupFollowsTheInterpolantBetweenCells) {
+    // The table stands for the interpolant (CornellInterpolator) everywhere, not only at cell
+    // centres: relative RMS of luminance rho * cos over pairs uniform in solid angle (measured:
+    // linear 0.058/0.026/0.027/0.028, nearest 0.145/0.130/0.130/0.133).
+    for (const char* name : {"acryl_blue", "garnet_red", "krylon_blue", "cayman"}) {
+        const fs::path p = scenes() / "brdf" / (std::string(name) + ".brdf");
+        const CornellInterpolator interp(readCornellSamples(p));
+        BrdfTable t = loadCornell(p);
+        double err[2] = {0.0, 0.0}, ref2 = 0.0;
+        std::mt19937_64 rng(29);
+        for (int k = 0; k < 50000; ++k) {
+            const dvec3 wi = randomUpper(rng), wo = randomUpper(rng);
+            const double r = double(srbf::luminance(vec3(interp.eval(wi, wo)))) * wi.z;
+            ref2 += r * r;
+            for (int mode = 0; mode < 2; ++mode) {
+                t.lookup = mode == 0 ? srbf::kBrdfLookupLinear : srbf::kBrdfLookupNearest;
+                const double v = double(srbf::luminance(t.eval(vec3(wi), vec3(wo)))) * wi.z;
+                err[mode] += (v - r) * (v - r);
+            }
+        }
+        const double linear = std::sqrt(err[0] / ref2), nearest = std::sqrt(err[1] / ref2);
+        std::printf("  %s: relative RMS linear %.4f, nearest %.4f\n", name, linear, nearest);
+        EXPECT_LT(linear, 0.08) << name;
+        EXPECT_LT(linear, 0.5 * nearest) << name;
     }
 }
 

@@ -314,7 +314,7 @@ TEST_F(EstimatorTest, MeasuredRglConvergesWithEveryMethod) {
     const io::Image sky = skyWithPatch();
     checkUnbiased({sky}, {{save("sky_patch.exr", sky), test::rotationY(30.0f), 1.0f}},
                   {{"brdf", kMethodBrdf, kHeuristicPower, 2048},
-                   {"mis power", kMethodMis, kHeuristicPower, 64},
+                   {"mis power", kMethodMis, kHeuristicPower, 128},
                    {"srbf", kMethodSrbf, kHeuristicPower, 64}},
                   file, test::rotationY(30.0f) * latlongTexelDirection(23, 10, 64, 32));
 }

@@ -7,10 +7,19 @@
 //   id = floor(theta_d / (pi/2) * nThetaD)
 //   ip = floor(phi_d / pi * nPhiD), phi_d folded into [0, pi] by reciprocity (phi_d + pi
 //        is the same configuration with wi and wo swapped)
-// each clamped to the table. A lookup is the cell's value (nearest bin, as MERL's reference
-// reader does); there is no interpolation between cells. A texel is three floats (RGB, 1/sr).
-// A negative channel marks missing data (MERL's convention): such a cell evaluates to 0.
-// MERL's own files are 90 x 90 x 180; makeLambert uses a single cell.
+// each clamped to the table. A cell's value belongs to its centre (index + 0.5 in each of these
+// coordinates): tables made from a model are evaluated there, and MERL's bins are read the same
+// way. A texel is three floats (RGB, 1/sr). A negative channel marks missing data (MERL's
+// convention). MERL's own files are 90 x 90 x 180; makeLambert uses a single cell.
+//
+// Two lookups (BrdfTableDesc.lookup):
+//   - kBrdfLookupNearest: the cell's value (nearest bin, as MERL's reference reader does); a
+//     missing cell evaluates to 0.
+//   - kBrdfLookupLinear: trilinear interpolation between the 8 cell centres around the point in
+//     (ih, id, ip) coordinates, clamped at the ends of theta_h and theta_d and periodic in phi_d
+//     (period pi, by reciprocity). Missing corners are left out and the others' weights
+//     renormalised (0 where all 8 are missing), so that the grazing cells next to the horizon
+//     keep the measured values instead of fading towards 0.
 //
 // The texels are read through brdfTableFetch(index), where index counts texels (not floats)
 // from the start of the buffer that holds every table (BrdfTableDesc.base is this table's
@@ -39,16 +48,19 @@ using std::floor;
 
 const float kBrdfHalfPi = 1.57079632679489661923f;
 
-// One table inside the shared texel buffer. 16 bytes, the same in std430 and in C++.
+const uint kBrdfLookupNearest = 0u;
+const uint kBrdfLookupLinear = 1u;
+
+// One table inside the shared texel buffer, and how it is looked up.
 struct BrdfTableDesc {
     uint nThetaH;
     uint nThetaD;
     uint nPhiD;
-    uint base;  // index of the table's first texel in the buffer
+    uint base;    // index of the table's first texel in the buffer
+    uint lookup;  // kBrdfLookup*
 };
 
 #ifdef __cplusplus
-static_assert(sizeof(BrdfTableDesc) == 16, "BrdfTableDesc must match std430");
 SRBF_FN vec3 brdfTableFetch(std::span<const float> table, uint index) {
     return vec3(table[3u * index], table[3u * index + 1u], table[3u * index + 2u]);
 }
@@ -109,24 +121,77 @@ SRBF_FN vec3 brdfTableCellCenter(BrdfTableDesc t, uint ih, uint id, uint ip) {
                 (float(ip) + 0.5f) / float(t.nPhiD) * kPi);
 }
 
-// Texel index (including t.base) of the cell holding these half/difference angles.
-SRBF_FN uint brdfTableIndex(BrdfTableDesc t, vec3 angles) {
-    int ih = int(floor(sqrt(max(angles.x, 0.0f) / kBrdfHalfPi) * float(t.nThetaH)));
-    int id = int(floor(max(angles.y, 0.0f) / kBrdfHalfPi * float(t.nThetaD)));
+// (theta_h, theta_d, phi_d) in index space: cell (ih, id, ip) spans [ih, ih + 1) x [id, id + 1)
+// x [ip, ip + 1); phi_d folded into [0, pi].
+SRBF_FN vec3 brdfTableCoords(BrdfTableDesc t, vec3 angles) {
     float phiD = angles.z < 0.0f ? angles.z + kPi : angles.z;
-    int ip = int(floor(max(phiD, 0.0f) / kPi * float(t.nPhiD)));
-    ih = clamp(ih, 0, int(t.nThetaH) - 1);
-    id = clamp(id, 0, int(t.nThetaD) - 1);
-    ip = clamp(ip, 0, int(t.nPhiD) - 1);
-    return t.base + (uint(ih) * t.nThetaD + uint(id)) * t.nPhiD + uint(ip);
+    return vec3(sqrt(max(angles.x, 0.0f) / kBrdfHalfPi) * float(t.nThetaH),
+                max(angles.y, 0.0f) / kBrdfHalfPi * float(t.nThetaD), max(phiD, 0.0f) / kPi * float(t.nPhiD));
 }
 
-// f_r(wi, wo) in 1/sr (no cosine). 0 below the horizon and where the table has no data.
+SRBF_FN uint brdfTableCell(BrdfTableDesc t, uint ih, uint id, uint ip) {
+    return t.base + (ih * t.nThetaD + id) * t.nPhiD + ip;
+}
+
+// Texel index (including t.base) of the cell holding these half/difference angles.
+SRBF_FN uint brdfTableIndex(BrdfTableDesc t, vec3 angles) {
+    vec3 x = brdfTableCoords(t, angles);
+    int ih = clamp(int(floor(x.x)), 0, int(t.nThetaH) - 1);
+    int id = clamp(int(floor(x.y)), 0, int(t.nThetaD) - 1);
+    int ip = clamp(int(floor(x.z)), 0, int(t.nPhiD) - 1);
+    return brdfTableCell(t, uint(ih), uint(id), uint(ip));
+}
+
+SRBF_FN bool brdfTexelMissing(vec3 v) {
+    return v.x < 0.0f || v.y < 0.0f || v.z < 0.0f;
+}
+
+SRBF_FN void brdfLerpCorner(SRBF_BRDF_TABLE_PARAM BrdfTableDesc t, uint ih, uint id, uint ip, float w,
+                            INOUT(vec3) sum, INOUT(float) weight) {
+    vec3 v = SRBF_BRDF_TABLE_FETCH(brdfTableCell(t, ih, id, ip));
+    if (w > 0.0f && !brdfTexelMissing(v)) {
+        sum += w * v;
+        weight += w;
+    }
+}
+
+// kBrdfLookupLinear's value at these angles (the header's contract).
+SRBF_FN vec3 brdfTableLerp(SRBF_BRDF_TABLE_PARAM BrdfTableDesc t, vec3 angles) {
+    vec3 x = brdfTableCoords(t, angles) - vec3(0.5f);
+    vec3 lo = floor(x);
+    vec3 w = x - lo;
+    int nh = int(t.nThetaH);
+    int nd = int(t.nThetaD);
+    int np = int(t.nPhiD);
+    uint h0 = uint(clamp(int(lo.x), 0, nh - 1));
+    uint h1 = uint(clamp(int(lo.x) + 1, 0, nh - 1));
+    uint d0 = uint(clamp(int(lo.y), 0, nd - 1));
+    uint d1 = uint(clamp(int(lo.y) + 1, 0, nd - 1));
+    int p = int(lo.z);  // in [-1, np - 1]: phi_d in [0, pi]
+    p = p < 0 ? p + np : min(p, np - 1);
+    uint p0 = uint(p);
+    uint p1 = uint(p + 1 >= np ? p + 1 - np : p + 1);
+    vec3 sum = vec3(0.0f);
+    float weight = 0.0f;
+    brdfLerpCorner(SRBF_BRDF_TABLE_ARG t, h0, d0, p0, (1.0f - w.x) * (1.0f - w.y) * (1.0f - w.z), sum, weight);
+    brdfLerpCorner(SRBF_BRDF_TABLE_ARG t, h1, d0, p0, w.x * (1.0f - w.y) * (1.0f - w.z), sum, weight);
+    brdfLerpCorner(SRBF_BRDF_TABLE_ARG t, h0, d1, p0, (1.0f - w.x) * w.y * (1.0f - w.z), sum, weight);
+    brdfLerpCorner(SRBF_BRDF_TABLE_ARG t, h1, d1, p0, w.x * w.y * (1.0f - w.z), sum, weight);
+    brdfLerpCorner(SRBF_BRDF_TABLE_ARG t, h0, d0, p1, (1.0f - w.x) * (1.0f - w.y) * w.z, sum, weight);
+    brdfLerpCorner(SRBF_BRDF_TABLE_ARG t, h1, d0, p1, w.x * (1.0f - w.y) * w.z, sum, weight);
+    brdfLerpCorner(SRBF_BRDF_TABLE_ARG t, h0, d1, p1, (1.0f - w.x) * w.y * w.z, sum, weight);
+    brdfLerpCorner(SRBF_BRDF_TABLE_ARG t, h1, d1, p1, w.x * w.y * w.z, sum, weight);
+    return weight > 0.0f ? sum / weight : vec3(0.0f);
+}
+
+// f_r(wi, wo) in 1/sr (no cosine) by the table's lookup. 0 below the horizon and where the
+// table has no data.
 SRBF_FN vec3 brdfTableEval(SRBF_BRDF_TABLE_PARAM BrdfTableDesc t, vec3 wi, vec3 wo) {
     if (wi.z <= 0.0f || wo.z <= 0.0f) return vec3(0.0f);
-    vec3 v = SRBF_BRDF_TABLE_FETCH(brdfTableIndex(t, brdfHalfDiffAngles(wi, wo)));
-    if (v.x < 0.0f || v.y < 0.0f || v.z < 0.0f) return vec3(0.0f);
-    return v;
+    vec3 angles = brdfHalfDiffAngles(wi, wo);
+    if (t.lookup == kBrdfLookupLinear) return brdfTableLerp(SRBF_BRDF_TABLE_ARG t, angles);
+    vec3 v = SRBF_BRDF_TABLE_FETCH(brdfTableIndex(t, angles));
+    return brdfTexelMissing(v) ? vec3(0.0f) : v;
 }
 
 SRBF_END

@@ -20,6 +20,7 @@ SRBF_FN vec3 materialEval(SCENE_PARAM MaterialGpu m, vec3 wi, vec3 wo) {
     t.nThetaD = m.nThetaD;
     t.nPhiD = m.nPhiD;
     t.base = m.firstTexel;
+    t.lookup = m.brdfLookup;
     return brdfTableEval(SCENE_BRDF t, wi, wo);
 }
 

@@ -158,7 +158,7 @@ struct MaterialGpu {
     uint distLength;      // distribution array, each distLength floats long
     float cosineShare;    // of its BRDF technique: the cosine share mixed into the table's or the
                           // fitted lobes' sampling (kBrdfDefensive unless --brdf-cosine-share)
-    uint pad1;
+    uint brdfLookup;      // measured: its table's lookup (kBrdfLookup*, --brdf-lookup)
     uint nThetaH;         // measured: its table (BrdfTableDesc)
     uint nThetaD;
     uint nPhiD;

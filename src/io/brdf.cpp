@@ -173,6 +173,7 @@ BrdfTable makeLambert(glm::vec3 albedo) {
     BrdfTable t;
     t.nThetaH = t.nThetaD = t.nPhiD = 1;
     t.source = "lambert";
+    t.lookup = kBrdfLookupNearest;  // one cell: nothing to interpolate
     for (int c = 0; c < 3; ++c) t.rgb.push_back(float(double(albedo[c]) / kPiD));
     return t;
 }

@@ -47,10 +47,13 @@ struct BrdfTable {
     std::uint32_t nPhiD = 0;
     std::vector<float> rgb;
     std::string source;  // file or model it came from, for messages
+    // How eval (and so the fits and sampling distributions made from it) and the kernels look it
+    // up: kBrdfLookup* (brdf_table.glsl). Not part of the data (hashBrdfTable).
+    std::uint32_t lookup = kBrdfLookupLinear;
 
     std::size_t cells() const { return std::size_t(nThetaH) * nThetaD * nPhiD; }
     std::size_t bytes() const { return rgb.size() * sizeof(float); }
-    BrdfTableDesc desc(std::uint32_t base = 0) const { return {nThetaH, nThetaD, nPhiD, base}; }
+    BrdfTableDesc desc(std::uint32_t base = 0) const { return {nThetaH, nThetaD, nPhiD, base, lookup}; }
     // f_r(wi, wo) in 1/sr, local frame (z = normal): the shared brdfTableEval.
     glm::vec3 eval(glm::vec3 wi, glm::vec3 wo) const {
         return brdfTableEval(std::span<const float>(rgb), desc(), wi, wo);

@@ -89,7 +89,8 @@ PreparedScene prepareScene(const scene::Scene& scene, std::vector<io::Image>* en
             g = same->second;
             g.albedo = m.albedo;
         } else if (m.type == scene::Material::Type::Measured) {
-            const io::BrdfTable table = io::loadMeasured(m.file);
+            io::BrdfTable table = io::loadMeasured(m.file);
+            table.lookup = options.brdfLookup;
             const std::uint32_t base = std::uint32_t(p.brdfTexels.size() / 3);
             p.brdfTexels.insert(p.brdfTexels.end(), table.rgb.begin(), table.rgb.end());
             const std::uint32_t offset = std::uint32_t(p.dist.size());
@@ -101,6 +102,7 @@ PreparedScene prepareScene(const scene::Scene& scene, std::vector<io::Image>* en
             g.nThetaD = table.nThetaD;
             g.nPhiD = table.nPhiD;
             g.firstTexel = base;
+            g.brdfLookup = table.lookup;
             loaded.emplace_back(m.file, g);
             std::printf("material %s: %s, table %ux%ux%u (%s), sampling distributions %s\n", m.name.c_str(),
                         m.file.string().c_str(), table.nThetaH, table.nThetaD, table.nPhiD,

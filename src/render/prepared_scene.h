@@ -100,6 +100,8 @@ struct PrepareOptions {
     // A map with more texels builds its sampling distributions on a grid halved (each side,
     // rounding up) until it has at most this many cells; the pdf stays exact.
     std::uint64_t maxEnvSamplingCells = kDefaultEnvSamplingCells;
+    // How the kernels look up measured tables (kBrdfLookup*, brdf_table.glsl).
+    std::uint32_t brdfLookup = kBrdfLookupLinear;
 };
 
 // Reads the environment maps (texel policy of srbf::io::readImage: NaN/Inf is an error,

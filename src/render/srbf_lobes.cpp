@@ -125,6 +125,7 @@ std::vector<fit::BrdfBinFit> brdfLobes(const scene::Material& m, const io::BrdfT
     }
     std::ostringstream settings;
     settings << "brdf v2 lobes=" << s.brdfLobes << " bins=" << s.brdfBins;
+    if (table && table->lookup == kBrdfLookupLinear) settings << " lookup=linear";  // (nearest: the older key)
     std::string spec;
     std::uint64_t input;
     if (m.type == scene::Material::Type::Lambert) {
@@ -205,6 +206,7 @@ void prepareSrbfLobes(const scene::Scene& scene, PreparedScene& prepared, const 
             b.nThetaH = g.nThetaH;
             b.nThetaD = g.nThetaD;
             b.nPhiD = g.nPhiD;
+            b.lookup = g.brdfLookup;
             b.source = m.file.string();
             const auto first = prepared.brdfTexels.begin() + std::ptrdiff_t(3 * std::size_t(g.firstTexel));
             b.rgb.assign(first, first + std::ptrdiff_t(3 * b.cells()));
