@@ -1,6 +1,7 @@
 # CPU-only fitting library: never includes Vulkan, so it builds and runs anywhere.
 add_library(srbf_fit STATIC
-  env_fit.cpp
+  srbf_fit_core.cpp
+  env_fit.cpp env_grid.cpp env_pursuit.cpp
   lobe_file.cpp text_io.cpp
   brdf_fit.cpp brdf_lobe_file.cpp lafortune.cpp
 )

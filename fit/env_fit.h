@@ -95,12 +95,9 @@ EnvFitResult fitEnv(const io::Image& map, const EnvFitOptions& options);
 EnvFitResult fitEnvFrom(const io::Image& map, const EnvFitOptions& options,
                         const std::vector<SrbfLobe>& initial);
 
-// The lobes' sum at a direction (the same sgKernel as the fit).
 // Halves the map (2x2 box filter weighted by solid angle, so the integral is kept) while it
 // is wider than maxWidth and both sides are even: the fit's pyramid.
 io::Image downsampleEnvMap(const io::Image& map, int maxWidth);
-
-glm::vec3 evalEnvLobes(const std::vector<SrbfLobe>& lobes, glm::vec3 w);
 
 // sqrt(E / sum dOmega |D|^2) of `lobes` against `map` (0 for a black map fitted by nothing).
 double envRelativeError(const io::Image& map, const std::vector<SrbfLobe>& lobes, int threads = 2);
