@@ -11,27 +11,17 @@
 #include <limits>
 #include <stdexcept>
 
-#include <Eigen/Cholesky>
 #include <Eigen/Core>
-#include <LBFGSB.h>
 
-#include "fit/lbfgsb_stage.h"
-#include "fit/nnls.h"
-#include "fit/objective.h"
 #include "fit/parallel.h"
+#include "fit/srbf_fit_core.h"
 #include "lib/sg.glsl"
 
 namespace srbf::fit {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-using Vec = Eigen::VectorXd;
-
-// exp(-40) ~ 4e-18 of a lobe's peak: below fp32 resolution of any sum it joins.
-constexpr float kCutoff = 40.0f;
 constexpr double kPiD = 3.14159265358979323846;
-
-double seconds(Clock::time_point since) { return std::chrono::duration<double>(Clock::now() - since).count(); }
 
 // Splits [0, n) into `threads` contiguous chunks.
 std::pair<std::size_t, std::size_t> chunk(std::size_t n, int threads, int t) {
@@ -40,36 +30,42 @@ std::pair<std::size_t, std::size_t> chunk(std::size_t n, int threads, int t) {
     return {b, e};
 }
 
-// The grid and one target, with the target's norm.
-struct Target {
+// One target on the (mirror-folded) hemisphere grid: the SrbfObjective of one bin, the grid
+// split into contiguous chunks over `threads`. With s = oneMinusDot(w, xi) = |w - xi|^2 / 2 and
+// k = sgKernel = exp(-lambda s): dk/dxi = lambda k (w - xi), dk/dlambda = -s k, d model / d rgb = k.
+class HemisphereObjective final : public SrbfObjective {
+public:
+    HemisphereObjective(const HemisphereGrid& g, std::span<const glm::vec3> v, int threads)
+        : grid(g), value(v), threads_(threads) {}
+    void evaluate(const std::vector<SrbfLobe>& lobes, unsigned flags, EvalOut& out) const override;
+    void normalEquations(const std::vector<SrbfLobe>& lobes, Eigen::MatrixXd& gram, Eigen::MatrixXd& rhs) const override;
     const HemisphereGrid& grid;
     std::span<const glm::vec3> value;
-    double norm2 = 0;
+
+private:
+    int threads_;
 };
 
-// E = sum dOmega |model - D|^2 and, on request, its analytic derivatives. With
-// s = oneMinusDot(w, xi) = |w - xi|^2 / 2 and k = sgKernel = exp(-lambda s):
-//   dk/dxi = lambda k (w - xi),   dk/dlambda = -s k,   d model / d rgb = k.
-void evaluate(const Target& t, const std::vector<SrbfLobe>& lobes, unsigned flags, int threads, EvalOut& out) {
+void HemisphereObjective::evaluate(const std::vector<SrbfLobe>& lobes, unsigned flags, EvalOut& out) const {
     const std::size_t m = lobes.size();
-    const std::size_t n = t.grid.size();
-    std::vector<EvalOut> part(static_cast<std::size_t>(threads));
-    parallelFor(threads, [&](int th) {
+    const std::size_t n = grid.size();
+    std::vector<EvalOut> part(static_cast<std::size_t>(threads_));
+    parallelFor(threads_, [&](int th) {
         EvalOut& o = part[std::size_t(th)];
         o.reset(flags ? m : 0);
-        const auto [b, e] = chunk(n, threads, th);
+        const auto [b, e] = chunk(n, threads_, th);
         std::vector<float> k(m), s(m);
         for (std::size_t i = b; i < e; ++i) {
-            const glm::vec3 w = t.grid.dir[i];
+            const glm::vec3 w = grid.dir[i];
             glm::vec3 model(0.0f);
             for (std::size_t j = 0; j < m; ++j) {
                 const SrbfLobe& l = lobes[j];
                 s[j] = oneMinusDot(w, l.axis);
-                k[j] = l.sharpness * s[j] > kCutoff ? 0.0f : sgKernel(l.axis, l.sharpness, w);
+                k[j] = l.sharpness * s[j] > kLobeCutoff ? 0.0f : sgKernel(l.axis, l.sharpness, w);
                 model += l.rgb * k[j];
             }
-            const double dw = t.grid.weight[i];
-            const glm::dvec3 r = glm::dvec3(model) - glm::dvec3(t.value[i]);
+            const double dw = grid.weight[i];
+            const glm::dvec3 r = glm::dvec3(model) - glm::dvec3(value[i]);
             o.error += dw * glm::dot(r, r);
             if (!flags) continue;
             for (std::size_t j = 0; j < m; ++j) {
@@ -95,165 +91,55 @@ void evaluate(const Target& t, const std::vector<SrbfLobe>& lobes, unsigned flag
     for (const auto& p : part) out.add(p);
 }
 
-double evaluateError(const Target& t, const std::vector<SrbfLobe>& lobes, int threads) {
-    EvalOut o;
-    evaluate(t, lobes, 0u, threads, o);
-    return o.error;
-}
-
-constexpr double kStageDelta = 1e-10;  // stageParam's stopping decrease
-
-// Stage 1: the centres. Variables: the unnormalised axes v = (x, z) in the plane of
-// incidence (xi = v / |v|, y = 0: see brdf_fit.h on the mirror symmetry), scaled.
-void optimizeCenters(const Target& t, std::vector<SrbfLobe>& lobes, int iterations, int threads) {
-    const std::size_t m = lobes.size();
-    EvalOut out;
-    evaluate(t, lobes, kDiag, threads, out);
-    const double e0 = out.error;
-    if (!(e0 > 0)) return;
-    const auto s = preconditioner(out.diagAxis, e0);
-    Vec x(2 * Eigen::Index(m));
-    for (std::size_t j = 0; j < m; ++j) {
-        x[Eigen::Index(2 * j)] = s[j] * double(lobes[j].axis.x);
-        x[Eigen::Index(2 * j) + 1] = s[j] * double(lobes[j].axis.z);
-    }
-    std::vector<SrbfLobe> trial = lobes;
-    std::vector<glm::dvec3> unit(m);
-    std::vector<double> len(m);
-    auto setAxes = [&](const Vec& v) {
-        for (std::size_t j = 0; j < m; ++j) {
-            glm::dvec3 a(v[Eigen::Index(2 * j)], 0.0, v[Eigen::Index(2 * j) + 1]);
-            a /= s[j];
-            double nrm = glm::length(a);
-            if (!(nrm > 1e-12)) {
-                a = glm::dvec3(lobes[j].axis);
-                nrm = 1.0;
-            }
-            unit[j] = a / nrm;
-            len[j] = nrm;
-            trial[j].axis = glm::vec3(unit[j]);
-        }
-    };
-    EvalOut ev;
-    auto f = [&](const Vec& v, Vec& grad) {
-        setAxes(v);
-        evaluate(t, trial, kGradAxis, threads, ev);
-        for (std::size_t j = 0; j < m; ++j) {
-            const glm::dvec3 gx = ev.gradAxis[j];
-            const glm::dvec3 gv = (gx - unit[j] * glm::dot(unit[j], gx)) / len[j];
-            grad[Eigen::Index(2 * j)] = gv.x / (s[j] * e0);
-            grad[Eigen::Index(2 * j) + 1] = gv.z / (s[j] * e0);
-        }
-        return ev.error / e0;
-    };
-    const double inf = std::numeric_limits<double>::infinity();
-    const Vec lb = Vec::Constant(x.size(), -inf), ub = Vec::Constant(x.size(), inf);
-    const double best = minimizeKeepBest(f, x, lb, ub, stageParam(iterations, kStageDelta));
-    if (best < 1.0) {
-        setAxes(x);
-        lobes = trial;
-    }
-}
-
-// Stage 2: ln lambda in [ln lambda_min, ln lambda_max] and rgb >= 0 together (a sharper
-// lobe needs a larger coefficient to keep its energy, so they move together).
-void optimizeSharpnessAndCoefficients(const Target& t, std::vector<SrbfLobe>& lobes, float lambdaMin,
-                                      float lambdaMax, int iterations, int threads) {
-    const std::size_t m = lobes.size();
-    EvalOut out;
-    evaluate(t, lobes, kDiag, threads, out);
-    const double e0 = out.error;
-    if (!(e0 > 0)) return;
-    const auto s = preconditioner(out.diagLogSharpness, e0);
-    const auto sc = preconditioner(out.diagCoef, e0);
-    const double lo = std::log(double(lambdaMin)), hi = std::log(double(lambdaMax));
-    const Eigen::Index n = Eigen::Index(4 * m);
-    Vec x(n), lb(n), ub(n);
-    for (std::size_t j = 0; j < m; ++j) {
-        const Eigen::Index i = Eigen::Index(4 * j);
-        x[i] = s[j] * std::clamp(std::log(double(lobes[j].sharpness)), lo, hi);
-        lb[i] = s[j] * lo;
-        ub[i] = s[j] * hi;
-        for (int c = 0; c < 3; ++c) {
-            x[i + 1 + c] = sc[j] * double(lobes[j].rgb[c]);
-            lb[i + 1 + c] = 0.0;
-            ub[i + 1 + c] = std::numeric_limits<double>::infinity();
-        }
-    }
-    std::vector<SrbfLobe> trial = lobes;
-    auto set = [&](const Vec& v) {
-        for (std::size_t j = 0; j < m; ++j) {
-            const Eigen::Index i = Eigen::Index(4 * j);
-            trial[j].sharpness = std::clamp(float(std::exp(v[i] / s[j])), lambdaMin, lambdaMax);
-            for (int c = 0; c < 3; ++c) trial[j].rgb[c] = float(std::max(0.0, v[i + 1 + c] / sc[j]));
-        }
-    };
-    EvalOut ev;
-    auto f = [&](const Vec& v, Vec& grad) {
-        set(v);
-        evaluate(t, trial, kGradSharpness | kGradCoef, threads, ev);
-        for (std::size_t j = 0; j < m; ++j) {
-            const Eigen::Index i = Eigen::Index(4 * j);
-            grad[i] = ev.gradSharpness[j] * double(trial[j].sharpness) / (s[j] * e0);
-            for (int c = 0; c < 3; ++c) grad[i + 1 + c] = ev.gradCoef[j][c] / (sc[j] * e0);
-        }
-        return ev.error / e0;
-    };
-    const double best = minimizeKeepBest(f, x, lb, ub, stageParam(iterations, kStageDelta));
-    if (best < 1.0) {
-        set(x);
-        lobes = trial;
-    }
-}
-
-// The exact coefficients: E is quadratic in them, so one pass builds the Gram matrix
-// G_ij = sum dOmega k_i k_j and B_ic = sum dOmega k_i D_c, then NNLS per channel. Kept only
-// if it does not raise the error (it cannot, up to round-off).
-void optimizeCoefficients(const Target& t, std::vector<SrbfLobe>& lobes, int threads) {
+void HemisphereObjective::normalEquations(const std::vector<SrbfLobe>& lobes, Eigen::MatrixXd& G,
+                                          Eigen::MatrixXd& B) const {
     const std::size_t m = lobes.size();
     const Eigen::Index M = Eigen::Index(m);
-    const std::size_t n = t.grid.size();
-    std::vector<Eigen::MatrixXd> gram(std::size_t(threads), Eigen::MatrixXd::Zero(M, M));
-    std::vector<Eigen::MatrixXd> rhs(std::size_t(threads), Eigen::MatrixXd::Zero(M, 3));
-    parallelFor(threads, [&](int th) {
-        const auto [b, e] = chunk(n, threads, th);
-        Vec k(M);
-        auto& G = gram[std::size_t(th)];
-        auto& B = rhs[std::size_t(th)];
+    const std::size_t n = grid.size();
+    std::vector<Eigen::MatrixXd> gram(std::size_t(threads_), Eigen::MatrixXd::Zero(M, M));
+    std::vector<Eigen::MatrixXd> rhs(std::size_t(threads_), Eigen::MatrixXd::Zero(M, 3));
+    parallelFor(threads_, [&](int th) {
+        const auto [b, e] = chunk(n, threads_, th);
+        Eigen::VectorXd k(M);
+        auto& Gp = gram[std::size_t(th)];
+        auto& Bp = rhs[std::size_t(th)];
         for (std::size_t i = b; i < e; ++i) {
-            const glm::vec3 w = t.grid.dir[i];
+            const glm::vec3 w = grid.dir[i];
             for (std::size_t j = 0; j < m; ++j) {
                 const SrbfLobe& l = lobes[j];
                 k[Eigen::Index(j)] =
-                    l.sharpness * oneMinusDot(w, l.axis) > kCutoff ? 0.0 : double(sgKernel(l.axis, l.sharpness, w));
+                    l.sharpness * oneMinusDot(w, l.axis) > kLobeCutoff ? 0.0 : double(sgKernel(l.axis, l.sharpness, w));
             }
-            const double dw = t.grid.weight[i];
-            G.selfadjointView<Eigen::Lower>().rankUpdate(k, dw);
-            for (int c = 0; c < 3; ++c) B.col(c) += (dw * double(t.value[i][c])) * k;
+            const double dw = grid.weight[i];
+            Gp.selfadjointView<Eigen::Lower>().rankUpdate(k, dw);
+            for (int c = 0; c < 3; ++c) Bp.col(c) += (dw * double(value[i][c])) * k;
         }
     });
-    Eigen::MatrixXd G = Eigen::MatrixXd::Zero(M, M), B = Eigen::MatrixXd::Zero(M, 3);
-    for (int th = 0; th < threads; ++th) {
+    G = Eigen::MatrixXd::Zero(M, M);
+    B = Eigen::MatrixXd::Zero(M, 3);
+    for (int th = 0; th < threads_; ++th) {
         G += gram[std::size_t(th)];
         B += rhs[std::size_t(th)];
     }
-    G = Eigen::MatrixXd(G.selfadjointView<Eigen::Lower>());
-    // Unit-diagonal scaling for the conditioning of the solve.
-    Vec dg(M);
-    for (Eigen::Index j = 0; j < M; ++j) dg[j] = G(j, j) > 0 ? std::sqrt(G(j, j)) : 0.0;
-    Eigen::MatrixXd Gs(M, M);
-    for (Eigen::Index i = 0; i < M; ++i)
-        for (Eigen::Index j = 0; j < M; ++j)
-            Gs(i, j) = (dg[i] > 0 && dg[j] > 0) ? G(i, j) / (dg[i] * dg[j]) : (i == j ? 1.0 : 0.0);
-    std::vector<SrbfLobe> trial = lobes;
-    for (int c = 0; c < 3; ++c) {
-        Vec bc(M);
-        for (Eigen::Index j = 0; j < M; ++j) bc[j] = dg[j] > 0 ? B(j, c) / dg[j] : 0.0;
-        const Vec u = nnlsNormal(Gs, bc);
-        for (Eigen::Index j = 0; j < M; ++j)
-            trial[std::size_t(j)].rgb[c] = dg[j] > 0 ? float(std::max(0.0, u[j] / dg[j])) : 0.0f;
-    }
-    if (evaluateError(t, trial, threads) <= evaluateError(t, lobes, threads)) lobes = std::move(trial);
+}
+
+// The stages' settings and lobe space of a bin's fit: axes in the plane of incidence (y = 0, see
+// brdf_fit.h on the mirror symmetry), one sharpness range for every axis, the exact active-set
+// coefficients.
+StageSettings stageSettings(const BrdfFitOptions& o) {
+    StageSettings st;
+    st.iterations = o.stageIterations;
+    st.delta = 1e-10;
+    st.coefficients = CoefficientSolve::ActiveSet;
+    return st;
+}
+
+LobeSpace lobeSpace(float lambdaMin, float lambdaMax) {
+    LobeSpace s;
+    s.planeAxes = true;
+    s.lambdaMin = lambdaMin;
+    s.lambdaCap = [lambdaMax](glm::vec3) { return lambdaMax; };
+    return s;
 }
 
 // The direction in the plane of incidence (y = 0) nearest to w.
@@ -268,17 +154,12 @@ glm::vec3 inPlane(glm::vec3 w) {
 // with the sharpness from a log-spaced set and rgb >= 0 by projection, as the pair that
 // removes the most squared error; subtract it and repeat. A lobe that removes nothing (no
 // positive residual left) is added with rgb = 0 so the count is always `target`.
-void greedyAdd(const Target& t, std::vector<SrbfLobe>& lobes, int target, float lambdaMin, float lambdaMax,
-               const glm::vec3* mirror) {
+void greedyAdd(const HemisphereObjective& t, std::vector<SrbfLobe>& lobes, int target, float lambdaMin,
+               float lambdaMax, const glm::vec3* mirror) {
     const std::size_t n = t.grid.size();
     std::vector<glm::vec3> residual(n);
-    for (std::size_t i = 0; i < n; ++i) residual[i] = t.value[i] - evalBrdfLobes(lobes, t.grid.dir[i]);
-    constexpr int kCandidates = 24;
-    std::vector<float> cand;
-    for (int c = 0; c < kCandidates; ++c) {
-        const double u = double(c) / (kCandidates - 1);
-        cand.push_back(float(std::exp(std::log(double(lambdaMin)) * (1 - u) + std::log(double(lambdaMax)) * u)));
-    }
+    for (std::size_t i = 0; i < n; ++i) residual[i] = t.value[i] - evalLobes(lobes, t.grid.dir[i]);
+    const std::vector<float> cand = sharpnessCandidates(lambdaMin, lambdaMax);
     auto bestFor = [&](glm::vec3 axis, double& gain, SrbfLobe& lobe) {
         gain = 0;
         for (float lam : cand) {
@@ -286,14 +167,13 @@ void greedyAdd(const Target& t, std::vector<SrbfLobe>& lobes, int target, float 
             double kk = 0;
             for (std::size_t i = 0; i < n; ++i) {
                 const float sv = oneMinusDot(t.grid.dir[i], axis);
-                if (lam * sv > kCutoff) continue;
+                if (lam * sv > kLobeCutoff) continue;
                 const double k = sgKernel(axis, lam, t.grid.dir[i]);
                 kr += t.grid.weight[i] * k * glm::dvec3(residual[i]);
                 kk += t.grid.weight[i] * k * k;
             }
-            if (!(kk > 0)) continue;
-            const glm::dvec3 rgb = glm::max(kr / kk, glm::dvec3(0.0));
-            const double g = 2.0 * glm::dot(rgb, kr) - glm::dot(rgb, rgb) * kk;
+            glm::dvec3 rgb(0.0);
+            const double g = projectionGain(kr, kk, rgb);
             if (g > gain) {
                 gain = g;
                 lobe.axis = axis;
@@ -330,7 +210,7 @@ void greedyAdd(const Target& t, std::vector<SrbfLobe>& lobes, int target, float 
         lobes.push_back(l);
         if (gain > 0)
             for (std::size_t i = 0; i < n; ++i)
-                if (l.sharpness * oneMinusDot(t.grid.dir[i], l.axis) <= kCutoff)
+                if (l.sharpness * oneMinusDot(t.grid.dir[i], l.axis) <= kLobeCutoff)
                     residual[i] -= l.rgb * sgKernel(l.axis, l.sharpness, t.grid.dir[i]);
     }
 }
@@ -575,14 +455,7 @@ void validateOptions(const BrdfFitOptions& o) {
         bad("--lambda-min " + std::to_string(o.lambdaMin) + ": must be a positive number");
     if (!(std::isfinite(o.lambdaMax) && o.lambdaMax <= 1e7f && o.lambdaMax > o.lambdaMin))
         bad("--lambda-max " + std::to_string(o.lambdaMax) + ": must be above --lambda-min and at most 1e7");
-    if (o.maxRounds < 1 || o.maxRounds > 10000)
-        bad("--max-rounds " + std::to_string(o.maxRounds) + ": must be between 1 and 10000");
-    if (!(std::isfinite(o.threshold) && o.threshold >= 0))
-        bad("--threshold " + std::to_string(o.threshold) + ": must be a non-negative number");
-    if (o.stageIterations < 1 || o.stageIterations > 10000)
-        bad("stage iterations " + std::to_string(o.stageIterations) + ": must be between 1 and 10000");
-    if (o.threads < 1 || o.threads > 256)
-        bad("--threads " + std::to_string(o.threads) + ": must be between 1 and 256");
+    validateStageOptions(o.maxRounds, o.threshold, o.stageIterations, o.threads);
 }
 
 LobeFitResult fitHemisphereLobes(const HemisphereGrid& grid, std::span<const glm::vec3> target,
@@ -591,9 +464,12 @@ LobeFitResult fitHemisphereLobes(const HemisphereGrid& grid, std::span<const glm
     if (target.size() != grid.size()) throw std::runtime_error("fitHemisphereLobes: target does not match the grid");
     BrdfFitOptions o = options;
     o.lambdaMax = std::max(o.lambdaMin * 1.0001f, std::min(o.lambdaMax, hemisphereLambdaCap(grid)));
-    Target t{grid, target, 0.0};
+    const HemisphereObjective t(grid, target, o.threads);
+    double norm2 = 0;
     for (std::size_t i = 0; i < grid.size(); ++i)
-        t.norm2 += grid.weight[i] * glm::dot(glm::dvec3(target[i]), glm::dvec3(target[i]));
+        norm2 += grid.weight[i] * glm::dot(glm::dvec3(target[i]), glm::dvec3(target[i]));
+    const StageSettings st = stageSettings(o);
+    const LobeSpace space = lobeSpace(o.lambdaMin, o.lambdaMax);
 
     mirror = inPlane(mirror);
     LobeFitResult res;
@@ -605,40 +481,26 @@ LobeFitResult fitHemisphereLobes(const HemisphereGrid& grid, std::span<const glm
             l.sharpness = std::clamp(l.sharpness, o.lambdaMin, o.lambdaMax);
             l.axis = inPlane(l.axis);
         }
-        optimizeCoefficients(t, lobes, o.threads);
+        optimizeCoefficients(t, lobes, st);
         // Re-seed lobes that died (rgb = 0) on the residual of the living ones.
         std::vector<SrbfLobe> alive;
         for (const auto& l : lobes)
             if (l.rgb.x + l.rgb.y + l.rgb.z > 0) alive.push_back(l);
         if (alive.size() < std::size_t(o.lobes)) {
-            const double before = evaluateError(t, lobes, o.threads);
+            const double before = t.error(lobes);
             std::vector<SrbfLobe> seeded = alive;
             greedyAdd(t, seeded, o.lobes, o.lambdaMin, o.lambdaMax, alive.empty() ? &mirror : nullptr);
-            optimizeCoefficients(t, seeded, o.threads);
-            if (evaluateError(t, seeded, o.threads) <= before) lobes = std::move(seeded);
+            optimizeCoefficients(t, seeded, st);
+            if (t.error(seeded) <= before) lobes = std::move(seeded);
         }
     } else {
         greedyAdd(t, lobes, o.lobes, o.lambdaMin, o.lambdaMax, &mirror);
-        optimizeCoefficients(t, lobes, o.threads);
+        optimizeCoefficients(t, lobes, st);
     }
-    double e = evaluateError(t, lobes, o.threads);
-    res.initRelativeError = relative(e, t.norm2);
-    for (int round = 1; round <= o.maxRounds && e > 0; ++round) {
-        const std::vector<SrbfLobe> before = lobes;
-        optimizeCenters(t, lobes, o.stageIterations, o.threads);
-        optimizeSharpnessAndCoefficients(t, lobes, o.lambdaMin, o.lambdaMax, o.stageIterations, o.threads);
-        optimizeCoefficients(t, lobes, o.threads);
-        double en = evaluateError(t, lobes, o.threads);
-        if (!(en <= e)) {  // each stage keeps its best point: only round-off can get here
-            lobes = before;
-            en = e;
-        }
-        ++res.rounds;
-        const bool converged = !(e - en > o.threshold * e);
-        e = en;
-        if (converged) break;
-    }
-    res.relativeError = relative(e, t.norm2);
+    double e = t.error(lobes);
+    res.initRelativeError = relative(e, norm2);
+    e = runRounds(t, lobes, e, space, st, o.maxRounds, o.threshold, false, res.rounds);
+    res.relativeError = relative(e, norm2);
     return res;
 }
 
@@ -662,17 +524,11 @@ BrdfFitResult fitBrdf(const BrdfFitData& data, const BrdfFitOptions& options) {
         res.bins.push_back(std::move(bf));
         warm = &res.bins.back().lobes;
         if (options.progress)
-            options.progress({b, data.layout.bins, r.rounds, r.relativeError, seconds(start)});
+            options.progress({b, data.layout.bins, r.rounds, r.relativeError, secondsSince(start)});
     }
     res.relativeError = brdfLobesRelativeError(data, res.bins, options.threads);
-    res.seconds = seconds(start);
+    res.seconds = secondsSince(start);
     return res;
-}
-
-glm::vec3 evalBrdfLobes(const std::vector<SrbfLobe>& lobes, glm::vec3 wi) {
-    glm::vec3 sum(0.0f);
-    for (const auto& l : lobes) sum += l.rgb * sgKernel(l.axis, l.sharpness, wi);
-    return sum;
 }
 
 double brdfLobesRelativeError(const BrdfFitData& data, const std::vector<BrdfBinFit>& fit, int threads) {
@@ -681,7 +537,7 @@ double brdfLobesRelativeError(const BrdfFitData& data, const std::vector<BrdfBin
                                  std::to_string(data.layout.bins));
     return brdfRelativeError(
         data,
-        [&](int b, std::size_t i) { return glm::dvec3(evalBrdfLobes(fit[std::size_t(b)].lobes, data.grid.dir[i])); },
+        [&](int b, std::size_t i) { return glm::dvec3(evalLobes(fit[std::size_t(b)].lobes, data.grid.dir[i])); },
         threads);
 }
 
@@ -722,9 +578,8 @@ double detail::hemisphereSquaredError(const HemisphereGrid& grid, std::span<cons
                                       const std::vector<SrbfLobe>& lobes, std::vector<glm::dvec3>* gradAxis,
                                       std::vector<double>* gradSharpness, std::vector<glm::dvec3>* gradRgb,
                                       int threads) {
-    Target t{grid, target, 0.0};
     EvalOut out;
-    evaluate(t, lobes, kGradAxis | kGradSharpness | kGradCoef, std::max(1, threads), out);
+    HemisphereObjective(grid, target, std::max(1, threads)).evaluate(lobes, kGradAxis | kGradSharpness | kGradCoef, out);
     if (gradAxis) *gradAxis = out.gradAxis;
     if (gradSharpness) *gradSharpness = out.gradSharpness;
     if (gradRgb) *gradRgb = out.gradCoef;

@@ -185,9 +185,6 @@ struct BrdfFitResult {
 // Throws std::runtime_error on bad options (naming the parameter).
 BrdfFitResult fitBrdf(const BrdfFitData& data, const BrdfFitOptions& options);
 
-// The lobes' sum at wi (the same sgKernel as the fit).
-glm::vec3 evalBrdfLobes(const std::vector<SrbfLobe>& lobes, glm::vec3 wi);
-
 // The relative error of a whole fit (bins of `fit` must match `data`'s layout).
 double brdfLobesRelativeError(const BrdfFitData& data, const std::vector<BrdfBinFit>& fit, int threads = 2);
 

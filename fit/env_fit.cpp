@@ -44,14 +44,7 @@ void validateOptions(const EnvFitOptions& o) {
         bad("--refine-width " + std::to_string(o.refineWidth) + ": must be between 0 (full map) and 65536");
     if (o.refineRounds < 0 || o.refineRounds > 10000)
         bad("--refine-rounds " + std::to_string(o.refineRounds) + ": must be between 0 and 10000");
-    if (o.maxRounds < 1 || o.maxRounds > 10000)
-        bad("--max-rounds " + std::to_string(o.maxRounds) + ": must be between 1 and 10000");
-    if (!(std::isfinite(o.threshold) && o.threshold >= 0))
-        bad("--threshold " + std::to_string(o.threshold) + ": must be a non-negative number");
-    if (o.stageIterations < 1 || o.stageIterations > 10000)
-        bad("stage iterations " + std::to_string(o.stageIterations) + ": must be between 1 and 10000");
-    if (o.threads < 1 || o.threads > 256)
-        bad("--threads " + std::to_string(o.threads) + ": must be between 1 and 256");
+    validateStageOptions(o.maxRounds, o.threshold, o.stageIterations, o.threads);
     if (!(std::isfinite(o.dropEnergy) && o.dropEnergy >= 0 && o.dropEnergy < 1))
         bad("drop energy " + std::to_string(o.dropEnergy) + ": must be in [0, 1)");
 }

@@ -6,6 +6,8 @@
 #include <cstdio>
 #include <cstdlib>
 #include <limits>
+#include <stdexcept>
+#include <string>
 
 #include <Eigen/Cholesky>
 
@@ -52,6 +54,30 @@ void normalizeAxis(glm::dvec3 a, glm::vec3 old, glm::dvec3& unit, double& len) {
 // dE/dv of v = |v| xi from dE/dxi: the tangential part over |v|.
 glm::dvec3 axisGradient(const glm::dvec3& gx, const glm::dvec3& unit, double len) {
     return (gx - unit * glm::dot(unit, gx)) / len;
+}
+
+// The start of a stage with bounded sharpness: the lobes clamped into their caps (a lobe the
+// centres stage moved off what the samples resolve is brought back within it), each lobe's cap
+// in `cap`, E and its Gauss-Newton diagonals in `out`. False: nothing to improve (no lobes, E = 0).
+bool startSharpnessStage(const SrbfObjective& f, std::vector<SrbfLobe>& lobes, const LobeSpace& space,
+                         std::vector<float>& cap, EvalOut& out) {
+    if (lobes.empty()) return false;
+    cap = clampSharpnessToCaps(lobes, space);
+    f.evaluate(lobes, kDiag, out);
+    return out.error > 0;
+}
+
+// Lobe l's variables from `at`: ln lambda in [lo, hi] (scale s), then rgb >= 0 (scale sc).
+void writeSharpnessRgb(const SrbfLobe& l, double s, double sc, double lo, double hi, Vec& x, Vec& lb, Vec& ub,
+                       Eigen::Index at) {
+    x[at] = s * std::clamp(std::log(double(l.sharpness)), lo, hi);
+    lb[at] = s * lo;
+    ub[at] = s * hi;
+    for (int c = 0; c < 3; ++c) {
+        x[at + 1 + c] = sc * double(l.rgb[c]);
+        lb[at + 1 + c] = 0.0;
+        ub[at + 1 + c] = std::numeric_limits<double>::infinity();
+    }
 }
 
 // Lawson-Hanson per channel on the unit-diagonal system; kept only if E does not rise.
@@ -212,14 +238,11 @@ std::vector<float> clampSharpnessToCaps(std::vector<SrbfLobe>& lobes, const Lobe
 void optimizeSharpnessAndCoefficients(const SrbfObjective& f, std::vector<SrbfLobe>& lobes, const LobeSpace& space,
                                       const StageSettings& st) {
     const std::size_t m = lobes.size();
-    if (m == 0) return;
-    // A lobe the centres stage moved off what the samples resolve is first brought back within it.
     const float lambdaMin = space.lambdaMin;
-    const std::vector<float> cap = clampSharpnessToCaps(lobes, space);
+    std::vector<float> cap;
     EvalOut out;
-    f.evaluate(lobes, kDiag, out);
+    if (!startSharpnessStage(f, lobes, space, cap, out)) return;
     const double e0 = out.error;
-    if (!(e0 > 0)) return;
     const auto s = preconditioner(out.diagLogSharpness, e0);
     const auto sc = preconditioner(out.diagCoef, e0);
     const double lo = std::log(double(lambdaMin));
@@ -227,15 +250,7 @@ void optimizeSharpnessAndCoefficients(const SrbfObjective& f, std::vector<SrbfLo
     Vec x(n), lb(n), ub(n);
     for (std::size_t j = 0; j < m; ++j) {
         const Eigen::Index i = Eigen::Index(4 * j);
-        const double hi = std::log(double(cap[j]));
-        x[i] = s[j] * std::clamp(std::log(double(lobes[j].sharpness)), lo, hi);
-        lb[i] = s[j] * lo;
-        ub[i] = s[j] * hi;
-        for (int c = 0; c < 3; ++c) {
-            x[i + 1 + c] = sc[j] * double(lobes[j].rgb[c]);
-            lb[i + 1 + c] = 0.0;
-            ub[i + 1 + c] = std::numeric_limits<double>::infinity();
-        }
+        writeSharpnessRgb(lobes[j], s[j], sc[j], lo, std::log(double(cap[j])), x, lb, ub, i);
     }
     std::vector<SrbfLobe> trial = lobes;
     auto set = [&](const Vec& v) {
@@ -268,13 +283,11 @@ void optimizeSharpnessAndCoefficients(const SrbfObjective& f, std::vector<SrbfLo
 void optimizeJoint(const SrbfObjective& f, std::vector<SrbfLobe>& lobes, const LobeSpace& space,
                    const StageSettings& st) {
     const std::size_t m = lobes.size();
-    if (m == 0) return;
     const float lambdaMin = space.lambdaMin;
-    const std::vector<float> cap = clampSharpnessToCaps(lobes, space);
+    std::vector<float> cap;
     EvalOut out;
-    f.evaluate(lobes, kDiag, out);
+    if (!startSharpnessStage(f, lobes, space, cap, out)) return;
     const double e0 = out.error;
-    if (!(e0 > 0)) return;
     const auto sa = preconditioner(out.diagAxis, e0);
     const auto s = preconditioner(out.diagLogSharpness, e0);
     const auto sc = preconditioner(out.diagCoef, e0);
@@ -292,15 +305,7 @@ void optimizeJoint(const SrbfObjective& f, std::vector<SrbfLobe>& lobes, const L
             lb[i + d] = -inf;
             ub[i + d] = inf;
         }
-        const double hi = std::log(double(cap[j]));
-        x[i + k] = s[j] * std::clamp(std::log(double(lobes[j].sharpness)), lo, hi);
-        lb[i + k] = s[j] * lo;
-        ub[i + k] = s[j] * hi;
-        for (int c = 0; c < 3; ++c) {
-            x[i + k + 1 + c] = sc[j] * double(lobes[j].rgb[c]);
-            lb[i + k + 1 + c] = 0.0;
-            ub[i + k + 1 + c] = inf;
-        }
+        writeSharpnessRgb(lobes[j], s[j], sc[j], lo, std::log(double(cap[j])), x, lb, ub, i + k);
     }
     std::vector<SrbfLobe> trial = lobes;
     std::vector<glm::dvec3> unit(m);
@@ -383,6 +388,18 @@ double runRounds(const SrbfObjective& f, std::vector<SrbfLobe>& lobes, double e,
         if (converged) break;
     }
     return e;
+}
+
+void validateStageOptions(int maxRounds, double threshold, int stageIterations, int threads) {
+    auto bad = [](const std::string& what) { throw std::runtime_error(what); };
+    if (maxRounds < 1 || maxRounds > 10000)
+        bad("--max-rounds " + std::to_string(maxRounds) + ": must be between 1 and 10000");
+    if (!(std::isfinite(threshold) && threshold >= 0))
+        bad("--threshold " + std::to_string(threshold) + ": must be a non-negative number");
+    if (stageIterations < 1 || stageIterations > 10000)
+        bad("stage iterations " + std::to_string(stageIterations) + ": must be between 1 and 10000");
+    if (threads < 1 || threads > 256)
+        bad("--threads " + std::to_string(threads) + ": must be between 1 and 256");
 }
 
 std::vector<float> sharpnessCandidates(float lambdaMin, float lambdaMax) {

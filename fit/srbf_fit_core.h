@@ -118,6 +118,10 @@ double runRounds(const SrbfObjective& f, std::vector<SrbfLobe>& lobes, double e,
                  const StageSettings& st, int maxRounds, double threshold, bool joint, int& rounds,
                  const std::function<void(const std::vector<SrbfLobe>&, double)>& afterRound = {});
 
+// Throws std::runtime_error naming the option (--max-rounds, --threshold, stage iterations,
+// --threads) when one is out of its range: the checks every fitter's options share.
+void validateStageOptions(int maxRounds, double threshold, int stageIterations, int threads);
+
 // The sharpness candidates of a greedy pursuit: 24 log-spaced over [lambdaMin, lambdaMax].
 std::vector<float> sharpnessCandidates(float lambdaMin, float lambdaMax);
 

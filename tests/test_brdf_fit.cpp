@@ -36,14 +36,14 @@ glm::vec3 inPlaneAxis(double theta) { return glm::vec3(float(std::sin(theta)), 0
 
 std::vector<glm::vec3> lobeTarget(const HemisphereGrid& g, const std::vector<SrbfLobe>& lobes) {
     std::vector<glm::vec3> t(g.size());
-    for (std::size_t i = 0; i < g.size(); ++i) t[i] = evalBrdfLobes(lobes, g.dir[i]);
+    for (std::size_t i = 0; i < g.size(); ++i) t[i] = evalLobes(lobes, g.dir[i]);
     return t;
 }
 
 double relErr(const HemisphereGrid& g, const std::vector<glm::vec3>& target, const std::vector<SrbfLobe>& lobes) {
     double e = 0, n = 0;
     for (std::size_t i = 0; i < g.size(); ++i) {
-        const glm::dvec3 d(target[i]), m(evalBrdfLobes(lobes, g.dir[i]));
+        const glm::dvec3 d(target[i]), m(evalLobes(lobes, g.dir[i]));
         e += g.weight[i] * glm::dot(m - d, m - d);
         n += g.weight[i] * glm::dot(d, d);
     }
@@ -470,7 +470,7 @@ TEST(BrdfMeasured, BothModelsRecoverSyntheticDataOnTheMeasuredConfigurations) {
     const auto srbfTruth = [](glm::dvec3 wi, glm::dvec3 wo) {
         const std::vector<SrbfLobe> lobes = {{glm::vec3(float(-wo.x), 0.0f, float(wo.z)), 40.0f, {0.9f, 0.5f, 0.3f}},
                                              {glm::vec3(0.0f, 0.0f, 1.0f), 2.0f, {0.05f, 0.1f, 0.2f}}};
-        return glm::dvec3(evalBrdfLobes(lobes, glm::vec3(wi))) / wi.z;
+        return glm::dvec3(evalLobes(lobes, glm::vec3(wi))) / wi.z;
     };
     const BrdfFitData sd = makeMeasuredBrdfFitData(synthetic(srbfTruth), "synthetic");
     BrdfFitOptions o;
