@@ -54,8 +54,13 @@ struct BrdfBinLayout {
     // The domain of the data: grid rows with theta_i above it get weight 0 (the fit and the
     // metric ignore them) and bins with theta_o above it get outgoing weight 0 (the metric and
     // the Lafortune fit ignore them; their lobes are still fitted, on theta_i <= maxThetaDeg,
-    // so that a renderer has lobes everywhere). The Cornell files are measured up to 80
-    // degrees (theta_i and theta_s); beyond, the table is the loader's extrapolation.
+    // so that a renderer has lobes everywhere).
+    // The domain policy of every fit of a table, wherever it runs, is this default: the whole
+    // hemisphere, for every format. The render's fit cache fits on a default layout and
+    // `srbf fit brdf --max-theta` defaults to it, so that both fit the same lobes. The renderer
+    // samples the whole hemisphere; for a Cornell file, measured up to 80 degrees (theta_i and
+    // theta_s), the target beyond is the loader's interpolation of the nearest measurements.
+    // A narrower domain is an explicit setting (--max-theta; bench_brdf_fit's Table 1 uses 80).
     double maxThetaDeg = 90.0;
 };
 

@@ -4,7 +4,6 @@
 #include <chrono>
 #include <cstdio>
 #include <memory>
-#include <optional>
 #include <string>
 
 #include "commands.h"
@@ -19,19 +18,13 @@ struct FitBrdfArgs {
     std::string input;
     std::string out;
     bool quiet = false;
-    std::optional<double> maxTheta;  // not given: by input kind
     fit::BrdfBinLayout layout;
     fit::BrdfFitOptions options;
 };
 
 void runFitBrdf(const FitBrdfArgs& args) {
-    FitBrdfArgs a = args;
+    const FitBrdfArgs& a = args;
     fit::BrdfFitOptions o = a.options;
-    if (a.maxTheta) a.layout.maxThetaDeg = *a.maxTheta;  // validateLayout checks it, NaN included
-    else {
-        const std::string ext = a.input.size() >= 5 ? a.input.substr(a.input.size() - 5) : "";
-        a.layout.maxThetaDeg = (ext == ".brdf" || ext == ".BRDF") ? 80.0 : 90.0;
-    }
     // Check everything before the (slow) load, so that a bad option fails at once.
     fit::validateOptions(o);
     fit::validateLayout(a.layout);
@@ -68,9 +61,11 @@ void addFitBrdf(CLI::App& fitGroup) {
         ->capture_default_str();
     cmd->add_option("--grid-phi", a->layout.gridPhi, "incident grid columns over phi_i in [0, 180] degrees (mirror-folded)")
         ->capture_default_str();
-    cmd->add_option("--max-theta", a->maxTheta,
+    cmd->add_option("--max-theta", a->layout.maxThetaDeg,
                     "domain of the data in degrees: theta_i above it is ignored, theta_o above it is left out of "
-                    "the reported error (default: 80 for Cornell .brdf, whose measurements end there; 90 otherwise)");
+                    "the reported error (the default, for every format, is the domain of the render's fits; "
+                    "Cornell measurements end at 80)")
+        ->capture_default_str();
     cmd->add_option("--lambda-min", o.lambdaMin, "lower bound of the sharpness")->capture_default_str();
     cmd->add_option("--lambda-max", o.lambdaMax, "upper bound of the sharpness (also capped by the grid)")
         ->capture_default_str();

@@ -158,7 +158,7 @@ std::vector<fit::BrdfBinFit> brdfLobes(const scene::Material& m, const io::BrdfT
                     cached->layout.bins, cached->lobes, file.string().c_str(), cached->relativeError);
         return cached->bins;
     }
-    fit::BrdfBinLayout layout;
+    fit::BrdfBinLayout layout;  // the default domain, as `srbf fit brdf`'s (BrdfBinLayout::maxThetaDeg)
     layout.bins = s.brdfBins;
     const fit::BrdfFitData data = fit::makeBrdfFitData(table ? *table : fit::loadBrdfInput(spec), layout);
     fit::BrdfFitOptions options;
