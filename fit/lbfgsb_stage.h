@@ -1,6 +1,6 @@
 #pragma once
-// The L-BFGS-B call shared by the fits' stages (fit/env_fit.cpp, fit/brdf_fit.cpp,
-// fit/lafortune.cpp), its settings and the variable scaling of the SRBF stages.
+// The L-BFGS-B call shared by the fits' stages (fit/srbf_fit_core.cpp, fit/lafortune.cpp), its
+// settings and the variable scaling of the SRBF stages.
 
 #include <algorithm>
 #include <cmath>
