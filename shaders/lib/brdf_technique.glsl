@@ -62,20 +62,26 @@ SRBF_FN float brdfLobes(SCENE_PARAM BrdfShading b, vec3 wiL) {
 
 // The lobe mixture: each lobe chosen in proportion to its integral over the sphere, then
 // sampled exactly, with the material's cosine share; it can sample below the horizon, where
-// nothing is added.
+// nothing is added. The choices are made with u.y (reuseAfterChoice), the direction from u.yz.
 SRBF_FN vec3 sampleBrdfLobes(SCENE_PARAM BrdfShading b, vec3 u) {
-    if (u.x < b.m.cosineShare || !(b.lobeAlbedo > 0.0f)) return sampleCosineHemisphere(vec2(u.y, u.z));
-    float pick = (u.x - b.m.cosineShare) / (1.0f - b.m.cosineShare) * b.lobeAlbedo;
+    vec2 p = vec2(u.y, u.z);
+    if (p.x < b.m.cosineShare || !(b.lobeAlbedo > 0.0f))
+        return sampleCosineHemisphere(b.lobeAlbedo > 0.0f ? reuseAfterChoice(p, 0.0f, b.m.cosineShare) : p);
+    p = reuseAfterChoice(p, b.m.cosineShare, 1.0f);
+    float pick = p.x * b.lobeAlbedo;
     SgLobeGpu chosen = SCENE_LOBE(b.lobeFirst);
-    float cdf = 0.0f;
+    float lo = 0.0f;
+    float hi = 0.0f;
     for (uint k = 0u; k < b.lobeCount; ++k) {
         SgLobeGpu l = SCENE_LOBE(b.lobeFirst + k);
         if (l.rgbLogLum.w < -1.0e29f) continue;
         chosen = l;
-        cdf += exp(l.rgbLogLum.w) * sgIntegral(l.axisSharpness.w);
-        if (pick < cdf) break;
+        lo = hi;
+        hi += exp(l.rgbLogLum.w) * sgIntegral(l.axisSharpness.w);
+        if (pick < hi) break;
     }
-    return rotateZ(sgSample(vec3(chosen.axisSharpness), chosen.axisSharpness.w, vec2(u.y, u.z)), b.ms.phiO);
+    if (hi > lo) p = reuseAfterChoice(vec2(pick, p.y), lo, hi);
+    return rotateZ(sgSample(vec3(chosen.axisSharpness), chosen.axisSharpness.w, p), b.ms.phiO);
 }
 
 // sampleBrdfLobes's solid-angle pdf, given brdfLobes(wiL) and the cosine pdf at wiL.

@@ -6,6 +6,7 @@
 #define SRBF_ENV_GLSL
 #include "distribution.glsl"
 #include "latlong.glsl"
+#include "sampling.glsl"
 #include "scene.glsl"
 
 SRBF_BEGIN
@@ -88,15 +89,17 @@ SRBF_FN vec3 envRadiancePdfs(SCENE_PARAM uint count, vec3 w, OUT(vec2) pdfs) {
     return radiance;
 }
 
-// Picks a map by u.x (proportional to its power), then a direction inside it by u.yz.
+// Picks a map by u.y (proportional to its power), then a direction inside it by u.yz
+// (reuseAfterChoice).
 // Returns false when no map can be chosen (wi is then (0, 1, 0)). Its pdf is pdfEnv's.
 SRBF_FN bool sampleEnvDirection(SCENE_PARAM uint count, bool compensated, vec3 u, OUT(vec3) wi) {
     wi = vec3(0.0f, 1.0f, 0.0f);
     for (uint m = 0u; m < count; ++m) {
         EnvMapGpu e = SCENE_ENVMAP(m);
-        if (u.x >= e.choiceLo && u.x < e.choiceHi) {
+        if (u.y >= e.choiceLo && u.y < e.choiceHi) {
             float pdfUv;
-            vec2 uv = distSample(SCENE_DIST envDistOffset(e, compensated), e.distWidth, e.distHeight, vec2(u.y, u.z), pdfUv);
+            vec2 uv = distSample(SCENE_DIST envDistOffset(e, compensated), e.distWidth, e.distHeight,
+                                 reuseAfterChoice(vec2(u.y, u.z), e.choiceLo, e.choiceHi), pdfUv);
             wi = envFromMap(e, latlongToDirection(uv));
             return true;
         }

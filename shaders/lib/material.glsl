@@ -77,12 +77,14 @@ SRBF_FN float materialPdf(SCENE_PARAM MaterialGpu m, vec3 wi, vec3 wo) {
     return materialPdfAt(SCENE_ARG m, materialSampling(m, wo), wi);
 }
 
-// Importance-samples wi (local frame) from u in [0,1)^3.
+// Importance-samples wi (local frame) from the stratified 2D point u.yz (the cosine share
+// chosen with u.y, reuseAfterChoice).
 SRBF_FN vec3 materialSampleAt(SCENE_PARAM MaterialGpu m, MaterialSampling ms, vec3 u) {
     if (m.kind == kMaterialLambert) return sampleCosineHemisphere(vec2(u.y, u.z));
-    if (u.x < m.cosineShare) return sampleCosineHemisphere(vec2(u.y, u.z));
+    if (u.y < m.cosineShare) return sampleCosineHemisphere(reuseAfterChoice(vec2(u.y, u.z), 0.0f, m.cosineShare));
     float pdfUv;
-    vec2 uv = distSample(SCENE_DIST ms.offset, kBrdfPhiBins, kBrdfThetaBins, vec2(u.y, u.z), pdfUv);
+    vec2 uv = distSample(SCENE_DIST ms.offset, kBrdfPhiBins, kBrdfThetaBins,
+                         reuseAfterChoice(vec2(u.y, u.z), m.cosineShare, 1.0f), pdfUv);
     float phi = kTwoPi * uv.x + ms.phiO;
     float theta = 0.5f * kPi * uv.y;
     float st = sin(theta);

@@ -28,6 +28,13 @@ SRBF_FN vec3 sampleCosineHemisphere(vec2 u) {
     return vec3(d, z);
 }
 
+// A discrete choice made with the first coordinate of a stratified 2D point u, where the chosen
+// outcome owns [lo, hi) of it: u with x stretched back to [0, 1), so that the points each outcome
+// receives stay stratified (a separate uniform would hand each a random subset).
+SRBF_FN vec2 reuseAfterChoice(vec2 u, float lo, float hi) {
+    return vec2(min((u.x - lo) / (hi - lo), 0.99999994f), u.y);
+}
+
 // pdf per steradian of sampleCosineHemisphere, given the cosine with +z.
 SRBF_FN float pdfCosineHemisphere(float cosTheta) {
     return cosTheta > 0.0f ? cosTheta * kInvPi : 0.0f;
