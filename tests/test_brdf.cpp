@@ -185,6 +185,40 @@ TEST(Colour, FlatSpectrumIsWhiteAndLuminanceIsPreserved) {
     EXPECT_GT(r.x, 5.0 * std::max(r.y, r.z));
 }
 
+TEST(Colour, PbrtV2ConversionIsAnEqualEnergyWhiteWithoutBalance) {
+    const auto pbrt = srbf::io::SpectrumToRgb::PbrtV2;
+    double flat[kCornellWavelengths];
+    std::fill(std::begin(flat), std::end(flat), 1.0);
+    // pbrt-v2 itself turns a flat spectrum into 1.205, 0.948, 0.909 (its sRGB matrix applied to
+    // the equal-energy white, X and Z within 4e-4 of Y).
+    const dvec3 white = spectrumToRgb(flat, pbrt);
+    EXPECT_NEAR(white.x, 1.2049, 2e-4);
+    EXPECT_NEAR(white.y, 0.9482, 2e-4);
+    EXPECT_NEAR(white.z, 0.9093, 2e-4);
+    // Its luminance (the middle row of pbrt-v2's RGB-to-XYZ) is Y under an equal-energy
+    // illuminant: checked against the 10 nm y table (400-700 nm, the ends held), which carries
+    // about 1% of y outside that range and coarser steps.
+    const CieTables& t = cieTables();
+    double sumY = 0.0;
+    for (int l = 0; l < kCornellWavelengths; ++l) sumY += t.y[l];
+    std::mt19937_64 rng(11);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    for (int trial = 0; trial < 20; ++trial) {
+        double s[kCornellWavelengths];
+        double Y = 0.0;
+        for (int l = 0; l < kCornellWavelengths; ++l) {
+            s[l] = u(rng);
+            Y += s[l] * t.y[l] / sumY;
+        }
+        const dvec3 rgb = spectrumToRgb(s, pbrt);
+        EXPECT_NEAR(0.212671 * rgb.x + 0.715160 * rgb.y + 0.072169 * rgb.z, Y, 0.02 * Y);
+    }
+    double red[kCornellWavelengths] = {};
+    for (int l = 22; l < kCornellWavelengths; ++l) red[l] = 1.0;  // 620..700 nm
+    const dvec3 r = spectrumToRgb(red, pbrt);
+    EXPECT_GT(r.x, 5.0 * std::max(r.y, r.z));
+}
+
 // ---- the shared parameterisation ------------------------------------------------------------------
 
 TEST(BrdfTableLookup, HalfDiffAnglesMatchTheMerlReferenceRotations) {

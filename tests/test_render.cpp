@@ -310,6 +310,20 @@ TEST(PreparedScene, MaterialsNamingOneFileShareItsTable) {
     }
     EXPECT_EQ(p.materials[0].kind, kMaterialLambert);
     EXPECT_EQ(p.dist.size(), one.dist.size());  // one set of distributions, not twelve
+
+    // The same file converted from its spectra as pbrt-v2 does is another table, whose
+    // texels are the spectra's other linear image (pbrt-v2's red weighs more: 1.2 for white).
+    s.materials[5].spectrumToRgb = io::SpectrumToRgb::PbrtV2;
+    const render::PreparedScene two = render::prepareScene(s);
+    EXPECT_EQ(two.brdfTexels.size(), 2 * table.rgb.size());
+    EXPECT_NE(two.materials[5].firstTexel, two.materials[1].firstTexel);
+    EXPECT_EQ(two.materials[6].firstTexel, two.materials[1].firstTexel);
+    const io::BrdfTable pbrt = io::loadCornell(garnet, nullptr, io::kMerlThetaH, io::kMerlThetaD, io::kMerlPhiD,
+                                               io::SpectrumToRgb::PbrtV2);
+    const glm::dvec3 a = io::directionalAlbedo(table, 0.5), b = io::directionalAlbedo(pbrt, 0.5);
+    std::printf("  garnet_red albedo at 0.5 rad: balanced %.4f %.4f %.4f, pbrt-v2 %.4f %.4f %.4f\n", a.x, a.y, a.z, b.x,
+                b.y, b.z);
+    EXPECT_GT(b.x / a.x, 1.05);
 }
 
 TEST_F(RenderTest, AovsDescribeTheGeometry) {

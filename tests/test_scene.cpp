@@ -236,6 +236,13 @@ TEST(SceneFile, ValidSceneLoadsEveryField) {
     }
     const auto& paint = s.materials[s.mesh.material[0]];
     EXPECT_EQ(paint.type, srbf::scene::Material::Type::Measured);
+    EXPECT_EQ(paint.spectrumToRgb, srbf::io::SpectrumToRgb::Balanced);
+    json pbrt = validScene();
+    pbrt["materials"]["paint"]["spectrum_to_rgb"] = "pbrt-v2";
+    for (const auto& m : loadSceneJson("pbrt_rgb", pbrt).materials)
+        if (m.name == "paint") {
+            EXPECT_EQ(m.spectrumToRgb, srbf::io::SpectrumToRgb::PbrtV2);
+        }
     EXPECT_TRUE(fs::equivalent(paint.file, tmpDir() / "scenes" / "paint.brdf"));
     // The tetra's apex (0,1,0) -> scale 0.5, rotate about y (no effect on it), translate +y.
     EXPECT_TRUE(hasVertex(s, {0, 1.5, 0}));
@@ -566,6 +573,14 @@ TEST(SceneErrors, OtherMistakes) {
     s = validScene();
     s["materials"]["white"]["albedo"] = {0.5, 1.5, 0.5};
     expectError("albedo", s, "materials.white.albedo[1]", "[0, 1]");
+    s = validScene();
+    s["materials"]["paint"]["spectrum_to_rgb"] = "pbrt-v3";
+    expectError("spectrum_unknown", s, "materials.paint.spectrum_to_rgb", "known: balanced, pbrt-v2");
+    s = validScene();
+    writeText(tmpDir() / "scenes" / "paint.binary", "placeholder");
+    s["materials"]["paint"]["file"] = "paint.binary";
+    s["materials"]["paint"]["spectrum_to_rgb"] = "pbrt-v2";
+    expectError("spectrum_merl", s, "materials.paint.spectrum_to_rgb", "Cornell .brdf files only");
     // A duplicate key, which a plain JSON parser would silently collapse.
     std::string text = validScene().dump();
     text.replace(text.find("\"fov_y\":40"), 10, "\"fov_y\":40,\"fov_y\":50");

@@ -32,10 +32,11 @@ const uint kRisProposalSrbf = 1u;   // the fitted SRBF rho cos lobes as a mixtur
 // whole hemisphere, wherever the BRDF could be (the table's cells and the sharp lobes can be 0).
 const float kRisDefensive = 0.01f;
 // Sample dimensions (SampleStream, rng.glsl), one per consumer: a 2D point, or a 1D choice and
-// a 2D point (sample3D).
+// a 2D point (sample3D). A technique that chooses before it warps (env map, cosine share, lobe)
+// chooses with the 2D point's first coordinate (reuseAfterChoice), so that its x is unused.
 const uint kDimCamera = 0u;     // 2D: the position in the pixel
-const uint kDimEnv = 1u;        // env sampling (which map, direction); cosine sampling
-const uint kDimBrdf = 2u;       // BRDF sampling (cosine share or table/lobes, direction)
+const uint kDimEnv = 1u;        // env sampling (which map and direction, yz); cosine sampling
+const uint kDimBrdf = 2u;       // BRDF sampling (cosine share or table/lobes, and direction, yz)
 const uint kDimProductChoice = 3u;  // srbf products' technique A: env or products (x)
 const uint kDimProductLobe = 4u;    // ... its product lobe (which lobe, direction)
 const uint kDimRisPicks = 5u;       // kMethodRis: the uniforms of its first and second pick (2D)

@@ -95,6 +95,86 @@ const SpectralWeights& spectralWeights() {
     return weights;
 }
 
+// CIE 1931 2-degree colour matching functions x, y, z at 360, 365, ..., 830 nm (CIE 015; the
+// 10 nm table above is every other entry of these from 400 to 700 nm).
+constexpr int kCie5nmCount = 95;
+constexpr double kCie5nm[3][kCie5nmCount] = {
+    {0.0001299, 0.0002321, 0.0004149, 0.0007416, 0.001368, 0.002236, 0.004243, 0.00765,
+     0.01431, 0.02319, 0.04351, 0.07763, 0.13438, 0.21477, 0.2839, 0.3285,
+     0.34828, 0.34806, 0.3362, 0.3187, 0.2908, 0.2511, 0.19536, 0.1421,
+     0.09564, 0.05795001, 0.03201, 0.0147, 0.0049, 0.0024, 0.0093, 0.0291,
+     0.06327, 0.1096, 0.1655, 0.2257499, 0.2904, 0.3597, 0.4334499, 0.5120501,
+     0.5945, 0.6784, 0.7621, 0.8425, 0.9163, 0.9786, 1.0263, 1.0567,
+     1.0622, 1.0456, 1.0026, 0.9384, 0.8544499, 0.7514, 0.6424, 0.5419,
+     0.4479, 0.3608, 0.2835, 0.2187, 0.1649, 0.1212, 0.0874, 0.0636,
+     0.04677, 0.0329, 0.0227, 0.01584, 0.01135916, 0.008110916, 0.005790346, 0.004109457,
+     0.002899327, 0.00204919, 0.001439971, 0.0009999493, 0.0006900786, 0.0004760213, 0.0003323011, 0.0002348261,
+     0.0001661505, 0.000117413, 8.307527e-05, 5.870652e-05, 4.150994e-05, 2.935326e-05, 2.067383e-05, 1.455977e-05,
+     1.025398e-05, 7.221456e-06, 5.085868e-06, 3.581652e-06, 2.522525e-06, 1.776509e-06, 1.251141e-06},
+    {3.917e-06, 6.965e-06, 1.239e-05, 2.202e-05, 3.9e-05, 6.4e-05, 0.00012, 0.000217,
+     0.000396, 0.00064, 0.00121, 0.00218, 0.004, 0.0073, 0.0116, 0.01684,
+     0.023, 0.0298, 0.038, 0.048, 0.06, 0.0739, 0.09098, 0.1126,
+     0.13902, 0.1693, 0.20802, 0.2586, 0.323, 0.4073, 0.503, 0.6082,
+     0.71, 0.7932, 0.862, 0.9148501, 0.954, 0.9803, 0.9949501, 1.0,
+     0.995, 0.9786, 0.952, 0.9154, 0.87, 0.8163, 0.757, 0.6949,
+     0.631, 0.5668, 0.503, 0.4412, 0.381, 0.321, 0.265, 0.217,
+     0.175, 0.1382, 0.107, 0.0816, 0.061, 0.04458, 0.032, 0.0232,
+     0.017, 0.01192, 0.00821, 0.005723, 0.004102, 0.002929, 0.002091, 0.001484,
+     0.001047, 0.00074, 0.00052, 0.0003611, 0.0002492, 0.0001719, 0.00012, 8.48e-05,
+     6e-05, 4.24e-05, 3e-05, 2.12e-05, 1.499e-05, 1.06e-05, 7.4657e-06, 5.2578e-06,
+     3.7029e-06, 2.6078e-06, 1.8366e-06, 1.2934e-06, 9.1093e-07, 6.4153e-07, 4.5181e-07},
+    {0.0006061, 0.001086, 0.001946, 0.003486, 0.006450001, 0.01054999, 0.02005001, 0.03621,
+     0.06785001, 0.1102, 0.2074, 0.3713, 0.6456, 1.0390501, 1.3856, 1.62296,
+     1.74706, 1.7826, 1.77211, 1.7441, 1.6692, 1.5281, 1.28764, 1.0419,
+     0.8129501, 0.6162, 0.46518, 0.3533, 0.272, 0.2123, 0.1582, 0.1117,
+     0.07824999, 0.05725001, 0.04216, 0.02984, 0.0203, 0.0134, 0.008749999, 0.005749999,
+     0.0039, 0.002749999, 0.0021, 0.0018, 0.001650001, 0.0014, 0.0011, 0.001,
+     0.0008, 0.0006, 0.00034, 0.00024, 0.00019, 0.0001, 4.999999e-05, 3e-05,
+     2e-05, 1e-05, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+     0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+     0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+     0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+     0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0},
+};
+
+// pbrt-v2's XYZToRGB (its sRGB matrix, no chromatic adaptation).
+constexpr double kPbrtV2XyzToRgb[3][3] = {
+    {3.240479, -1.537150, -0.498535},
+    {-0.969256, 1.875991, 0.041556},
+    {0.055648, -0.204043, 1.057311},
+};
+
+// rgb_c = sum_l w[c][l] * value_l as pbrt-v2's RGBSpectrum::FromSampled computes it: the 31
+// samples interpolated linearly (held at the end values outside 400-700 nm), summed against
+// the matching functions over 360-830 nm, divided by the sum of y (an equal-energy
+// illuminant), then kPbrtV2XyzToRgb. pbrt-v2 sums at 1 nm, these at 5 nm (a flat spectrum:
+// 1.2049, 0.9482, 0.9093).
+struct PbrtV2Weights {
+    double w[3][kCornellWavelengths] = {};
+    PbrtV2Weights() {
+        double xyz[3][kCornellWavelengths] = {};
+        double sumY = 0.0;
+        for (int j = 0; j < kCie5nmCount; ++j) sumY += kCie5nm[1][j];
+        for (int j = 0; j < kCie5nmCount; ++j) {
+            const double t = std::clamp((360.0 + 5.0 * j - 400.0) / 10.0, 0.0, double(kCornellWavelengths - 1));
+            const int k = std::min(int(t), kCornellWavelengths - 2);
+            const double f = t - k;
+            for (int c = 0; c < 3; ++c) {
+                xyz[c][k] += (1.0 - f) * kCie5nm[c][j] / sumY;
+                xyz[c][k + 1] += f * kCie5nm[c][j] / sumY;
+            }
+        }
+        for (int c = 0; c < 3; ++c)
+            for (int l = 0; l < kCornellWavelengths; ++l)
+                for (int i = 0; i < 3; ++i) w[c][l] += kPbrtV2XyzToRgb[c][i] * xyz[i][l];
+    }
+};
+
+const PbrtV2Weights& pbrtV2Weights() {
+    static const PbrtV2Weights weights;
+    return weights;
+}
+
 // ---- text parsing ---------------------------------------------------------------------------
 
 std::vector<std::string_view> splitWhitespace(std::string_view s) {
@@ -159,10 +239,10 @@ BrdfTable tabulate(std::uint32_t nThetaH, std::uint32_t nThetaD, std::uint32_t n
     return t;
 }
 
-BrdfTable loadMeasured(const std::filesystem::path& path) {
+BrdfTable loadMeasured(const std::filesystem::path& path, SpectrumToRgb mode) {
     std::string ext = path.extension().string();
     std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
-    if (ext == ".brdf") return loadCornell(path);
+    if (ext == ".brdf") return loadCornell(path, nullptr, kMerlThetaH, kMerlThetaD, kMerlPhiD, mode);
     if (ext == ".binary") return loadMerl(path);
     if (ext == ".bsdf") return loadRgl(path);
     throw BrdfError(path.string() + ": unknown measured BRDF format '" + path.extension().string() +
@@ -277,16 +357,16 @@ void writeMerl(const std::filesystem::path& path, const BrdfTable& table) {
 
 const CieTables& cieTables() { return kCie; }
 
-glm::dvec3 spectrumToRgb(std::span<const double, kCornellWavelengths> values) {
-    const SpectralWeights& w = spectralWeights();
+glm::dvec3 spectrumToRgb(std::span<const double, kCornellWavelengths> values, SpectrumToRgb mode) {
+    const double(&w)[3][kCornellWavelengths] = mode == SpectrumToRgb::PbrtV2 ? pbrtV2Weights().w : spectralWeights().w;
     glm::dvec3 rgb(0.0);
     for (int c = 0; c < 3; ++c)
-        for (int l = 0; l < kCornellWavelengths; ++l) rgb[c] += w.w[c][l] * values[l];
+        for (int l = 0; l < kCornellWavelengths; ++l) rgb[c] += w[c][l] * values[l];
     return rgb;
 }
 
-std::vector<CornellSample> readCornellSamples(const std::filesystem::path& path,
-                                              CornellReport* report) {
+std::vector<CornellSample> readCornellSamples(const std::filesystem::path& path, CornellReport* report,
+                                              SpectrumToRgb mode) {
     if (const std::string problem = inputFileProblem(path, kMaxTextBytes); !problem.empty()) fail(path, problem);
     std::ifstream in(path);
     if (!in) fail(path, "cannot open file");
@@ -357,7 +437,7 @@ std::vector<CornellSample> readCornellSamples(const std::filesystem::path& path,
         s.phiI = v[1];
         s.thetaS = v[2];
         s.phiS = v[3];
-        s.rgb = spectrumToRgb(std::span<const double, kCornellWavelengths>(v + 4, kCornellWavelengths));
+        s.rgb = spectrumToRgb(std::span<const double, kCornellWavelengths>(v + 4, kCornellWavelengths), mode);
         for (int c = 0; c < 3; ++c)
             if (s.rgb[c] < 0.0) {
                 s.rgb[c] = 0.0;
@@ -458,10 +538,10 @@ glm::dvec3 CornellInterpolator::eval(const glm::dvec3& wi, const glm::dvec3& wo,
 }
 
 BrdfTable loadCornell(const std::filesystem::path& path, CornellReport* report, std::uint32_t nThetaH,
-                      std::uint32_t nThetaD, std::uint32_t nPhiD) {
+                      std::uint32_t nThetaD, std::uint32_t nPhiD, SpectrumToRgb mode) {
     if (nThetaH == 0 || nThetaD == 0 || nPhiD == 0 || nPhiD % 2 != 0)
         fail(path, "invalid table resolution for the Cornell resampling");
-    const CornellInterpolator interp(readCornellSamples(path, report));
+    const CornellInterpolator interp(readCornellSamples(path, report, mode));
     BrdfTable t;
     t.nThetaH = nThetaH;
     t.nThetaD = nThetaD;

@@ -87,8 +87,15 @@ void writeMerl(const std::filesystem::path& path, const BrdfTable& table);
 // white balance so that a flat spectrum of 1 maps to exactly (1, 1, 1) (the 10 nm, 400-700 nm
 // sums leave D65 white about 1% off (1, 1, 1) before it). Linear: the same weights apply to
 // BRDF values. May return negative channels for colours outside the sRGB gamut.
+//
+// SpectrumToRgb::PbrtV2 is pbrt-v2's conversion instead (RGBSpectrum::FromSampled, as its
+// MeasuredMaterial reads these files): an equal-energy illuminant, its sRGB matrix, no white
+// balance, so a flat spectrum of 1 maps to (1.2049, 0.9482, 0.9093); for comparing with
+// pbrt-v2 and the paper's era.
 inline constexpr int kCornellWavelengths = 31;
-glm::dvec3 spectrumToRgb(std::span<const double, kCornellWavelengths> values);
+enum class SpectrumToRgb { Balanced, PbrtV2 };
+glm::dvec3 spectrumToRgb(std::span<const double, kCornellWavelengths> values,
+                         SpectrumToRgb mode = SpectrumToRgb::Balanced);
 
 // The tables used (exposed for tests): CIE 1931 2-degree x, y, z and CIE D65 at 400..700/10.
 struct CieTables {
@@ -116,7 +123,8 @@ struct CornellReport {
 // naming the file and line on a missing file, a row of the wrong length (truncated file),
 // a non-number, NaN/Inf, angles out of range, other wavelengths, or no rows at all.
 std::vector<CornellSample> readCornellSamples(const std::filesystem::path& path,
-                                              CornellReport* report = nullptr);
+                                              CornellReport* report = nullptr,
+                                              SpectrumToRgb mode = SpectrumToRgb::Balanced);
 
 // Interpolation of scattered isotropic samples. Each sample becomes a point in Marschner's
 // parameterisation, as in pbrt-v2's IrregIsotropicBRDF,
@@ -180,13 +188,13 @@ private:
 // kBrdfMissing. nPhiD must be even (the mirror symmetry phi_d -> pi - phi_d halves the work).
 BrdfTable loadCornell(const std::filesystem::path& path, CornellReport* report = nullptr,
                       std::uint32_t nThetaH = kMerlThetaH, std::uint32_t nThetaD = kMerlThetaD,
-                      std::uint32_t nPhiD = kMerlPhiD);
+                      std::uint32_t nPhiD = kMerlPhiD, SpectrumToRgb mode = SpectrumToRgb::Balanced);
 
 // ---- Any measured file ---------------------------------------------------------------------
 // Reads a measured BRDF as a table, by its extension (any case): .brdf (Cornell, loadCornell),
 // .binary (MERL, loadMerl) or .bsdf (RGL, loadRgl in io/rgl_bsdf.h). Throws BrdfError naming
-// the file, for an unknown extension too.
-BrdfTable loadMeasured(const std::filesystem::path& path);
+// the file, for an unknown extension too. `mode` applies to Cornell files (the spectral ones).
+BrdfTable loadMeasured(const std::filesystem::path& path, SpectrumToRgb mode = SpectrumToRgb::Balanced);
 
 // ---- Lambert -------------------------------------------------------------------------------
 // albedo / pi everywhere: a 1 x 1 x 1 table.

@@ -77,19 +77,22 @@ PreparedScene prepareScene(const scene::Scene& scene, std::vector<io::Image>* en
         p.attrs[i].n2 = glm::vec4(normal(t.z), 0.0f);
     }
 
-    // Materials that name the same file (after links) share its table and distributions.
-    std::vector<std::pair<std::filesystem::path, MaterialGpu>> loaded;
+    // Materials that name the same file (after links), converted alike, share its table and
+    // distributions.
+    std::vector<std::pair<const scene::Material*, MaterialGpu>> loaded;
     for (const scene::Material& m : scene.materials) {
         MaterialGpu g{};
         g.cosineShare = kBrdfDefensive;
         g.albedo = m.albedo;
         g.kind = kMaterialLambert;
-        const auto same = std::find_if(loaded.begin(), loaded.end(), [&](const auto& l) { return io::sameFile(l.first, m.file); });
+        const auto same = std::find_if(loaded.begin(), loaded.end(), [&](const auto& l) {
+            return l.first->spectrumToRgb == m.spectrumToRgb && io::sameFile(l.first->file, m.file);
+        });
         if (m.type == scene::Material::Type::Measured && same != loaded.end()) {
             g = same->second;
             g.albedo = m.albedo;
         } else if (m.type == scene::Material::Type::Measured) {
-            io::BrdfTable table = io::loadMeasured(m.file);
+            io::BrdfTable table = io::loadMeasured(m.file, m.spectrumToRgb);
             table.lookup = options.brdfLookup;
             const std::uint32_t base = std::uint32_t(p.brdfTexels.size() / 3);
             p.brdfTexels.insert(p.brdfTexels.end(), table.rgb.begin(), table.rgb.end());
@@ -103,7 +106,7 @@ PreparedScene prepareScene(const scene::Scene& scene, std::vector<io::Image>* en
             g.nPhiD = table.nPhiD;
             g.firstTexel = base;
             g.brdfLookup = table.lookup;
-            loaded.emplace_back(m.file, g);
+            loaded.emplace_back(&m, g);
             std::printf("material %s: %s, table %ux%ux%u (%s), sampling distributions %s\n", m.name.c_str(),
                         m.file.string().c_str(), table.nThetaH, table.nThetaD, table.nPhiD,
                         mebibytes(std::uint64_t(table.rgb.size() / 3) * 16).c_str(),

@@ -126,6 +126,7 @@ std::vector<fit::BrdfBinFit> brdfLobes(const scene::Material& m, const io::BrdfT
     std::ostringstream settings;
     settings << "brdf v2 lobes=" << s.brdfLobes << " bins=" << s.brdfBins;
     if (table && table->lookup == kBrdfLookupLinear) settings << " lookup=linear";  // (nearest: the older key)
+    if (m.spectrumToRgb == io::SpectrumToRgb::PbrtV2) settings << " rgb=pbrt-v2";
     std::string spec;
     std::uint64_t input;
     if (m.type == scene::Material::Type::Lambert) {

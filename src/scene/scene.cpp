@@ -10,6 +10,7 @@
 #include <glm/gtc/matrix_transform.hpp>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -365,10 +366,22 @@ private:
                     mat.albedo = glm::vec3(albedo);
                 }
             } else if (type == "measured") {
-                checkKeys(m, p, {"type", "file", "lobes"});
+                checkKeys(m, p, {"type", "file", "lobes", "spectrum_to_rgb"});
                 mat.type = Material::Type::Measured;
                 mat.file = file(required(m, p, "file"), keyPath(p, "file"));
                 if (const json* l = optional(m, "lobes")) mat.lobes = file(*l, keyPath(p, "lobes"));
+                if (const json* c = optional(m, "spectrum_to_rgb")) {
+                    const std::string cp = keyPath(p, "spectrum_to_rgb");
+                    const std::string conversion = string(*c, cp);
+                    if (conversion == "pbrt-v2")
+                        mat.spectrumToRgb = io::SpectrumToRgb::PbrtV2;
+                    else if (conversion != "balanced")
+                        fail(cp, "unknown conversion \"" + excerpt(conversion) + "\" (known: balanced, pbrt-v2)");
+                    std::string ext = mat.file.extension().string();
+                    std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char ch) { return char(std::tolower(ch)); });
+                    if (ext != ".brdf")
+                        fail(cp, "applies to spectral Cornell .brdf files only, not " + mat.file.filename().string());
+                }
             } else {
                 fail(tp, "unknown material type \"" + excerpt(type) + "\" (known: lambert, measured)");
             }

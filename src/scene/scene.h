@@ -11,6 +11,8 @@
 #include <string>
 #include <vector>
 
+#include "io/brdf.h"
+
 namespace srbf::scene {
 
 class SceneError : public std::runtime_error {
@@ -41,6 +43,7 @@ struct Material {
     glm::vec3 albedo{0.8f};           // Lambert
     std::filesystem::path file;       // Measured: a .brdf (Cornell) or .binary (MERL) file, resolved
     std::filesystem::path lobes;      // Measured, optional: its SRBF lobes, a file of `srbf fit brdf` (resolved)
+    io::SpectrumToRgb spectrumToRgb = io::SpectrumToRgb::Balanced;  // Measured, Cornell: key spectrum_to_rgb
 };
 
 struct Mesh {
