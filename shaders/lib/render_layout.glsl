@@ -30,6 +30,8 @@ const uint kRisProposalTable = 0u;  // materialSample: the tabulated rho cos (+ 
 const uint kRisProposalSrbf = 1u;   // the fitted SRBF rho cos lobes as a mixture (+ cosine share)
 // The table and SRBF targets add this share of a cosine density so that they are positive on the
 // whole hemisphere, wherever the BRDF could be (the table's cells and the sharp lobes can be 0).
+// A support guarantee of those two non-default targets, fixed rather than an option: any share
+// > 0 keeps them unbiased.
 const float kRisDefensive = 0.01f;
 // Sample dimensions (SampleStream, rng.glsl), one per consumer: a 2D point, or a 1D choice and
 // a 2D point (sample3D). A technique that chooses before it warps (env map, cosine share, lobe)
