@@ -57,14 +57,27 @@ glm::dvec3 axisGradient(const glm::dvec3& gx, const glm::dvec3& unit, double len
 }
 
 // The start of a stage with bounded sharpness: the lobes clamped into their caps (a lobe the
-// centres stage moved off what the samples resolve is brought back within it), each lobe's cap
-// in `cap`, E and its Gauss-Newton diagonals in `out`. False: nothing to improve (no lobes, E = 0).
+// centres stage moved off what the samples resolve is brought back within it).
+struct SharpnessStart {
+    std::vector<float> cap;     // each lobe's sharpness cap
+    EvalOut out;                // E and its Gauss-Newton diagonals
+    double e0 = 0.0;            // E
+    std::vector<double> s, sc;  // preconditioners of ln lambda and of the coefficients
+    double lo = 0.0;            // ln lambda_min
+};
+
+// False: nothing to improve (no lobes, E = 0).
 bool startSharpnessStage(const SrbfObjective& f, std::vector<SrbfLobe>& lobes, const LobeSpace& space,
-                         std::vector<float>& cap, EvalOut& out) {
+                         SharpnessStart& g) {
     if (lobes.empty()) return false;
-    cap = clampSharpnessToCaps(lobes, space);
-    f.evaluate(lobes, kDiag, out);
-    return out.error > 0;
+    g.cap = clampSharpnessToCaps(lobes, space);
+    f.evaluate(lobes, kDiag, g.out);
+    if (!(g.out.error > 0)) return false;
+    g.e0 = g.out.error;
+    g.s = preconditioner(g.out.diagLogSharpness, g.e0);
+    g.sc = preconditioner(g.out.diagCoef, g.e0);
+    g.lo = std::log(double(space.lambdaMin));
+    return true;
 }
 
 // Lobe l's variables from `at`: ln lambda in [lo, hi] (scale s), then rgb >= 0 (scale sc).
@@ -239,25 +252,20 @@ void optimizeSharpnessAndCoefficients(const SrbfObjective& f, std::vector<SrbfLo
                                       const StageSettings& st) {
     const std::size_t m = lobes.size();
     const float lambdaMin = space.lambdaMin;
-    std::vector<float> cap;
-    EvalOut out;
-    if (!startSharpnessStage(f, lobes, space, cap, out)) return;
-    const double e0 = out.error;
-    const auto s = preconditioner(out.diagLogSharpness, e0);
-    const auto sc = preconditioner(out.diagCoef, e0);
-    const double lo = std::log(double(lambdaMin));
+    SharpnessStart g;
+    if (!startSharpnessStage(f, lobes, space, g)) return;
     const Eigen::Index n = Eigen::Index(4 * m);
     Vec x(n), lb(n), ub(n);
     for (std::size_t j = 0; j < m; ++j) {
         const Eigen::Index i = Eigen::Index(4 * j);
-        writeSharpnessRgb(lobes[j], s[j], sc[j], lo, std::log(double(cap[j])), x, lb, ub, i);
+        writeSharpnessRgb(lobes[j], g.s[j], g.sc[j], g.lo, std::log(double(g.cap[j])), x, lb, ub, i);
     }
     std::vector<SrbfLobe> trial = lobes;
     auto set = [&](const Vec& v) {
         for (std::size_t j = 0; j < m; ++j) {
             const Eigen::Index i = Eigen::Index(4 * j);
-            trial[j].sharpness = std::clamp(float(std::exp(v[i] / s[j])), lambdaMin, cap[j]);
-            for (int c = 0; c < 3; ++c) trial[j].rgb[c] = float(std::max(0.0, v[i + 1 + c] / sc[j]));
+            trial[j].sharpness = std::clamp(float(std::exp(v[i] / g.s[j])), lambdaMin, g.cap[j]);
+            for (int c = 0; c < 3; ++c) trial[j].rgb[c] = float(std::max(0.0, v[i + 1 + c] / g.sc[j]));
         }
     };
     EvalOut ev;
@@ -268,10 +276,10 @@ void optimizeSharpnessAndCoefficients(const SrbfObjective& f, std::vector<SrbfLo
         f.evaluate(trial, kGradSharpness | kGradCoef, ev);
         for (std::size_t j = 0; j < m; ++j) {
             const Eigen::Index i = Eigen::Index(4 * j);
-            grad[i] = ev.gradSharpness[j] * double(trial[j].sharpness) / (s[j] * e0);
-            for (int c = 0; c < 3; ++c) grad[i + 1 + c] = ev.gradCoef[j][c] / (sc[j] * e0);
+            grad[i] = ev.gradSharpness[j] * double(trial[j].sharpness) / (g.s[j] * g.e0);
+            for (int c = 0; c < 3; ++c) grad[i + 1 + c] = ev.gradCoef[j][c] / (g.sc[j] * g.e0);
         }
-        return ev.error / e0;
+        return ev.error / g.e0;
     };
     const double best = minimizeKeepBest(obj, x, lb, ub, stageParam(st.iterations, st.delta));
     if (best < 1.0) {
@@ -284,14 +292,9 @@ void optimizeJoint(const SrbfObjective& f, std::vector<SrbfLobe>& lobes, const L
                    const StageSettings& st) {
     const std::size_t m = lobes.size();
     const float lambdaMin = space.lambdaMin;
-    std::vector<float> cap;
-    EvalOut out;
-    if (!startSharpnessStage(f, lobes, space, cap, out)) return;
-    const double e0 = out.error;
-    const auto sa = preconditioner(out.diagAxis, e0);
-    const auto s = preconditioner(out.diagLogSharpness, e0);
-    const auto sc = preconditioner(out.diagCoef, e0);
-    const double lo = std::log(double(lambdaMin));
+    SharpnessStart g;
+    if (!startSharpnessStage(f, lobes, space, g)) return;
+    const auto sa = preconditioner(g.out.diagAxis, g.e0);
     // Per lobe: the axis variables, ln lambda, rgb.
     const AxisVars av(space.planeAxes);
     const Eigen::Index k = av.count, per = k + 4;
@@ -305,7 +308,7 @@ void optimizeJoint(const SrbfObjective& f, std::vector<SrbfLobe>& lobes, const L
             lb[i + d] = -inf;
             ub[i + d] = inf;
         }
-        writeSharpnessRgb(lobes[j], s[j], sc[j], lo, std::log(double(cap[j])), x, lb, ub, i + k);
+        writeSharpnessRgb(lobes[j], g.s[j], g.sc[j], g.lo, std::log(double(g.cap[j])), x, lb, ub, i + k);
     }
     std::vector<SrbfLobe> trial = lobes;
     std::vector<glm::dvec3> unit(m);
@@ -317,9 +320,9 @@ void optimizeJoint(const SrbfObjective& f, std::vector<SrbfLobe>& lobes, const L
             trial[j].axis = glm::vec3(unit[j]);
             // The cap of where the axis is now: a lobe sliding between samples must not keep a
             // sharpness they cannot see there while its coefficient grows.
-            const float capNow = std::min(cap[j], space.lambdaCap(trial[j].axis));
-            trial[j].sharpness = std::clamp(float(std::exp(v[i + k] / s[j])), lambdaMin, std::max(lambdaMin, capNow));
-            for (int c = 0; c < 3; ++c) trial[j].rgb[c] = float(std::max(0.0, v[i + k + 1 + c] / sc[j]));
+            const float capNow = std::min(g.cap[j], space.lambdaCap(trial[j].axis));
+            trial[j].sharpness = std::clamp(float(std::exp(v[i + k] / g.s[j])), lambdaMin, std::max(lambdaMin, capNow));
+            for (int c = 0; c < 3; ++c) trial[j].rgb[c] = float(std::max(0.0, v[i + k + 1 + c] / g.sc[j]));
         }
     };
     EvalOut ev;
@@ -330,11 +333,11 @@ void optimizeJoint(const SrbfObjective& f, std::vector<SrbfLobe>& lobes, const L
         f.evaluate(trial, kGradAxis | kGradSharpness | kGradCoef, ev);
         for (std::size_t j = 0; j < m; ++j) {
             const Eigen::Index i = per * Eigen::Index(j);
-            av.gradient(axisGradient(ev.gradAxis[j], unit[j], len[j]), sa[j] * e0, grad, i);
-            grad[i + k] = ev.gradSharpness[j] * double(trial[j].sharpness) / (s[j] * e0);
-            for (int c = 0; c < 3; ++c) grad[i + k + 1 + c] = ev.gradCoef[j][c] / (sc[j] * e0);
+            av.gradient(axisGradient(ev.gradAxis[j], unit[j], len[j]), sa[j] * g.e0, grad, i);
+            grad[i + k] = ev.gradSharpness[j] * double(trial[j].sharpness) / (g.s[j] * g.e0);
+            for (int c = 0; c < 3; ++c) grad[i + k + 1 + c] = ev.gradCoef[j][c] / (g.sc[j] * g.e0);
         }
-        return ev.error / e0;
+        return ev.error / g.e0;
     };
     const double best = minimizeKeepBest(obj, x, lb, ub, stageParam(st.iterations, st.delta));
     if (best < 1.0) {
