@@ -24,6 +24,7 @@
 #include "lib/common.glsl"
 #include "lib/frame.glsl"
 #include "lib/rng.glsl"
+#include "lib/sampling.glsl"
 #include "lib/sg.glsl"
 
 namespace {
@@ -994,6 +995,40 @@ TEST(Sobol, PairsAreZeroTwoSequencesAtEveryScramble) {
                 }
             }
     std::printf("[measured] %d scrambled point sets checked as (0, m, 2)-nets, m = 1..10\n", nets);
+}
+
+TEST(Sobol, ChoicesMadeWithThePointLeaveEachOutcomeANet) {
+    // A technique that chooses an outcome owning [lo, hi) of the 2D point's first coordinate
+    // and warps reuseAfterChoice of the point: for dyadic intervals (width 2^-k), the outcome's
+    // share of the first 2^m samples is a (0, m - k, 2)-net. Choosing with the separate 1D
+    // uniform instead hands the outcome a subset that is not (counted, to show the test can
+    // tell them apart).
+    const float bounds[][2] = {{0.0f, 0.5f}, {0.5f, 0.75f}, {0.75f, 1.0f}};
+    const int widthLog2[] = {1, 2, 2};
+    int nets = 0, separateNets = 0, separateChecked = 0;
+    for (uint32_t pixel : {0u, 4095u, 123456u})
+        for (uint32_t dim : {1u, 2u})
+            for (int m = 3; m <= 10; ++m)
+                for (int o = 0; o < 3; ++o) {
+                    std::vector<vec2> reused, separate;
+                    for (uint32_t i = 0; i < (1u << m); ++i) {
+                        const vec3 u = srbf::sample3D(srbf::sampleStream(pixel, i, 7u, srbf::kSamplerSobol), dim);
+                        if (u.y >= bounds[o][0] && u.y < bounds[o][1])
+                            reused.push_back(srbf::reuseAfterChoice(vec2(u.y, u.z), bounds[o][0], bounds[o][1]));
+                        if (u.x >= bounds[o][0] && u.x < bounds[o][1]) separate.push_back(vec2(u.y, u.z));
+                    }
+                    const int mo = m - widthLog2[o];
+                    ASSERT_EQ(reused.size(), std::size_t(1) << mo);
+                    EXPECT_TRUE(isZeroNet(reused, mo)) << "pixel " << pixel << " dim " << dim << " m " << m << " outcome " << o;
+                    ++nets;
+                    if (separate.size() == reused.size()) {
+                        ++separateChecked;
+                        separateNets += isZeroNet(separate, mo);
+                    }
+                }
+    std::printf("[measured] %d outcome point sets are nets; with a separate uniform %d of %d\n", nets, separateNets,
+                separateChecked);
+    EXPECT_LT(separateNets, separateChecked / 2);
 }
 
 // Across pixels (fixed sample index), each Sobol' dimension is uniform and the dimensions of
