@@ -243,7 +243,7 @@ TEST(ProductSampling, MixtureOfKeptProductsFollowsItsPdf) {
     }
     const SphereCheck c = checkSphereSampler([&](vec3 w) { return double(pdfProducts(ps, w)); },
                                              [&](vec3& w) {
-                                                 w = sampleProducts(ps, vec3(u(rng), u(rng), u(rng)));
+                                                 w = sampleProducts(ps, vec2(u(rng), u(rng)));
                                                  return true;
                                              },
                                              false, 6, 500000);
@@ -450,8 +450,7 @@ TEST(ProductSampling, TechniqueWithItsEnvShareFollowsItsPdf) {
             [&](vec3 w) { return double(pdfSrbfProducts(view, ps, share, 2u, w)); },
             [&](vec3& w) {
                 float pdf;
-                if (!sampleSrbfProducts(view, ps, share, 2u, u(rng), vec3(u(rng), u(rng), u(rng)),
-                                        vec3(u(rng), u(rng), u(rng)), w, pdf))
+                if (!sampleSrbfProducts(view, ps, share, 2u, vec2(u(rng), u(rng)), w, pdf))
                     return false;
                 const double expect = pdfSrbfProducts(view, ps, share, 2u, w);
                 worstPdf = std::max(worstPdf, std::abs(pdf - expect) / expect);

@@ -141,8 +141,7 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
         float envShare = pc.envShare;
         vec3 wi;
         float pdfA;
-        if (sampleSrbfProducts(SCENE_ARG products, envShare, envCount, sample3D(stream, kDimProductChoice).x, uEnv,
-                               sample3D(stream, kDimProductLobe), wi, pdfA)) {
+        if (sampleSrbfProducts(SCENE_ARG products, envShare, envCount, sample2D(stream, kDimProductLobe), wi, pdfA)) {
             vec3 wiL = frameToLocal(s.ns, wi);
             result += directLight(SCENE_ARG s, m, wo, envCount, true, wi, wiL, pdfA,
                                   misWeight(heuristic, pdfA, pdfBrdf(SCENE_ARG brdf, wiL)));

@@ -168,24 +168,28 @@ SRBF_FN float pdfProducts(ProductSet ps, vec3 w) {
 
 // Picks a lobe through the CDF of the weights (u.x), then a direction in it (u.yz, exact
 // vMF sampling). ps.count must be > 0.
-SRBF_FN vec3 sampleProducts(ProductSet ps, vec3 u) {
+SRBF_FN vec3 sampleProducts(ProductSet ps, vec2 u) {
     uint chosen = ps.count - 1u;
-    float cdf = 0.0f;
+    float lo = 0.0f;
+    float hi = 0.0f;
     for (uint i = 0u; i < ps.count; ++i) {
-        cdf += ps.weight[i];
-        if (u.x < cdf) {
+        lo = hi;
+        hi += ps.weight[i];
+        if (u.x < hi) {
             chosen = i;
             break;
         }
     }
-    return sgSampleExpm1(vec3(ps.lobe[chosen]), ps.lobe[chosen].w, ps.expm1Neg2L[chosen], vec2(u.y, u.z));
+    if (hi > lo) u = reuseAfterChoice(u, lo, hi);
+    return sgSampleExpm1(vec3(ps.lobe[chosen]), ps.lobe[chosen].w, ps.expm1Neg2L[chosen], u);
 }
 
 // The products technique (technique A of the paper's eq. 15): the kept product lobes, mixed
 // with share envShare of env-texel sampling (the full distributions), all of it when no
-// product survives. sampleSrbfProducts draws from u.x (lobes or env), uEnv (the env draw) and
-// uLobe (the lobe and the direction in it), and returns its pdf as pdfSrbfProducts does;
-// false (pdf 0) where an env draw fails or lands where pdfEnv is 0, as sampleEnv does.
+// product survives. sampleSrbfProducts draws everything from one stratified 2D point u (env or
+// lobes, which map or which lobe, the direction: reuseAfterChoice), and returns its pdf as
+// pdfSrbfProducts does; false (pdf 0) where an env draw fails or lands where pdfEnv is 0, as
+// sampleEnv does.
 SRBF_FN float srbfProductsEnvShare(ProductSet ps, float envShare) { return ps.count > 0u ? envShare : 1.0f; }
 
 SRBF_FN float pdfSrbfProducts(SCENE_PARAM ProductSet ps, float envShare, uint envCount, vec3 w) {
@@ -193,15 +197,15 @@ SRBF_FN float pdfSrbfProducts(SCENE_PARAM ProductSet ps, float envShare, uint en
     return share * pdfEnv(SCENE_ARG envCount, false, w) + (1.0f - share) * pdfProducts(ps, w);
 }
 
-SRBF_FN bool sampleSrbfProducts(SCENE_PARAM ProductSet ps, float envShare, uint envCount, float uChoice, vec3 uEnv,
-                                vec3 uLobe, OUT(vec3) wi, OUT(float) pdf) {
+SRBF_FN bool sampleSrbfProducts(SCENE_PARAM ProductSet ps, float envShare, uint envCount, vec2 u, OUT(vec3) wi,
+                                OUT(float) pdf) {
     float share = srbfProductsEnvShare(ps, envShare);
-    bool fromEnv = uChoice < share;
+    bool fromEnv = u.x < share;
     bool sampled = true;
     if (fromEnv) {
-        sampled = sampleEnvDirection(SCENE_ARG envCount, false, uEnv, wi);
+        sampled = sampleEnvDirection(SCENE_ARG envCount, false, vec3(0.0f, reuseAfterChoice(u, 0.0f, share)), wi);
     } else {
-        wi = sampleProducts(ps, uLobe);
+        wi = sampleProducts(ps, reuseAfterChoice(u, share, 1.0f));
     }
     // One pdfEnv for the mixture and the env draw's check.
     float pdfE = pdfEnv(SCENE_ARG envCount, false, wi);

@@ -39,8 +39,8 @@ const float kRisDefensive = 0.01f;
 const uint kDimCamera = 0u;     // 2D: the position in the pixel
 const uint kDimEnv = 1u;        // env sampling (which map and direction, yz); cosine sampling
 const uint kDimBrdf = 2u;       // BRDF sampling (cosine share or table/lobes, and direction, yz)
-const uint kDimProductChoice = 3u;  // srbf products' technique A: env or products (x)
-const uint kDimProductLobe = 4u;    // ... its product lobe (which lobe, direction)
+// (3 is unused: it held the products technique's env-or-products choice.)
+const uint kDimProductLobe = 4u;    // srbf products' technique A: env or products, which map or lobe, direction
 const uint kDimRisPicks = 5u;       // kMethodRis: the uniforms of its first and second pick (2D)
 // kMethodRis: candidate pair j draws its env candidate from kDimRisFirst + 2j, its BRDF one from + 1.
 const uint kDimRisFirst = 6u;
