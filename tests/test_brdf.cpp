@@ -131,6 +131,30 @@ Reciprocity reciprocity(const BrdfTable& t, int n, std::uint64_t seed, double to
 
 // ---- colour -----------------------------------------------------------------------------------
 
+namespace {
+
+// For 20 random spectra, the luminance `row` . spectrumToRgb(s, mode) is within `tolerance`
+// (relative) of Y = sum s y E / sum y E, E the illuminant, from the 10 nm tables.
+void expectLuminanceIsY(srbf::io::SpectrumToRgb mode, const double (&illuminant)[kCornellWavelengths], dvec3 row,
+                        double tolerance, std::uint64_t seed) {
+    const CieTables& t = cieTables();
+    double norm = 0.0;
+    for (int l = 0; l < kCornellWavelengths; ++l) norm += t.y[l] * illuminant[l];
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    for (int trial = 0; trial < 20; ++trial) {
+        double s[kCornellWavelengths];
+        double Y = 0.0;
+        for (int l = 0; l < kCornellWavelengths; ++l) {
+            s[l] = u(rng);
+            Y += s[l] * t.y[l] * illuminant[l] / norm;
+        }
+        EXPECT_NEAR(glm::dot(row, spectrumToRgb(s, mode)), Y, tolerance * Y);
+    }
+}
+
+}  // namespace
+
 TEST(Colour, CieTablesGiveTheStandardWhitePoints) {
     const CieTables& t = cieTables();
     // Spot values of the CIE 1931 2-degree table (CIE 018:2019).
@@ -163,21 +187,7 @@ TEST(Colour, FlatSpectrumIsWhiteAndLuminanceIsPreserved) {
 
     // For any spectrum, the sRGB luminance 0.2126 R + 0.7152 G + 0.0722 B equals the CIE Y
     // under D65 (Y = 1 for white) up to the white balance, which moves each channel < 0.3%.
-    const CieTables& t = cieTables();
-    double norm = 0.0;
-    for (int l = 0; l < kCornellWavelengths; ++l) norm += t.y[l] * t.d65[l];
-    std::mt19937_64 rng(7);
-    std::uniform_real_distribution<double> u(0.0, 1.0);
-    for (int trial = 0; trial < 20; ++trial) {
-        double s[kCornellWavelengths];
-        double Y = 0.0;
-        for (int l = 0; l < kCornellWavelengths; ++l) {
-            s[l] = u(rng);
-            Y += s[l] * t.y[l] * t.d65[l] / norm;
-        }
-        dvec3 rgb = spectrumToRgb(s);
-        EXPECT_NEAR(0.2126 * rgb.x + 0.7152 * rgb.y + 0.0722 * rgb.z, Y, 0.005 * Y);
-    }
+    expectLuminanceIsY(srbf::io::SpectrumToRgb::Balanced, cieTables().d65, dvec3(0.2126, 0.7152, 0.0722), 0.005, 7);
     // A long-wavelength spectrum is red.
     double red[kCornellWavelengths] = {};
     for (int l = 22; l < kCornellWavelengths; ++l) red[l] = 1.0;  // 620..700 nm
@@ -198,21 +208,9 @@ TEST(Colour, PbrtV2ConversionIsAnEqualEnergyWhiteWithoutBalance) {
     // Its luminance (the middle row of pbrt-v2's RGB-to-XYZ) is Y under an equal-energy
     // illuminant: checked against the 10 nm y table (400-700 nm, the ends held), which carries
     // about 1% of y outside that range and coarser steps.
-    const CieTables& t = cieTables();
-    double sumY = 0.0;
-    for (int l = 0; l < kCornellWavelengths; ++l) sumY += t.y[l];
-    std::mt19937_64 rng(11);
-    std::uniform_real_distribution<double> u(0.0, 1.0);
-    for (int trial = 0; trial < 20; ++trial) {
-        double s[kCornellWavelengths];
-        double Y = 0.0;
-        for (int l = 0; l < kCornellWavelengths; ++l) {
-            s[l] = u(rng);
-            Y += s[l] * t.y[l] / sumY;
-        }
-        const dvec3 rgb = spectrumToRgb(s, pbrt);
-        EXPECT_NEAR(0.212671 * rgb.x + 0.715160 * rgb.y + 0.072169 * rgb.z, Y, 0.02 * Y);
-    }
+    double equalEnergy[kCornellWavelengths];
+    std::fill(std::begin(equalEnergy), std::end(equalEnergy), 1.0);
+    expectLuminanceIsY(pbrt, equalEnergy, dvec3(0.212671, 0.715160, 0.072169), 0.02, 11);
     double red[kCornellWavelengths] = {};
     for (int l = 22; l < kCornellWavelengths; ++l) red[l] = 1.0;  // 620..700 nm
     const dvec3 r = spectrumToRgb(red, pbrt);

@@ -239,9 +239,14 @@ BrdfTable tabulate(std::uint32_t nThetaH, std::uint32_t nThetaD, std::uint32_t n
     return t;
 }
 
-BrdfTable loadMeasured(const std::filesystem::path& path, SpectrumToRgb mode) {
+std::string measuredExtension(const std::filesystem::path& path) {
     std::string ext = path.extension().string();
     std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+    return ext;
+}
+
+BrdfTable loadMeasured(const std::filesystem::path& path, SpectrumToRgb mode) {
+    const std::string ext = measuredExtension(path);
     if (ext == ".brdf") return loadCornell(path, nullptr, kMerlThetaH, kMerlThetaD, kMerlPhiD, mode);
     if (ext == ".binary") return loadMerl(path);
     if (ext == ".bsdf") return loadRgl(path);

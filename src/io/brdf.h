@@ -195,6 +195,8 @@ BrdfTable loadCornell(const std::filesystem::path& path, CornellReport* report =
 // .binary (MERL, loadMerl) or .bsdf (RGL, loadRgl in io/rgl_bsdf.h). Throws BrdfError naming
 // the file, for an unknown extension too. `mode` applies to Cornell files (the spectral ones).
 BrdfTable loadMeasured(const std::filesystem::path& path, SpectrumToRgb mode = SpectrumToRgb::Balanced);
+// The extension loadMeasured goes by, lower case (".brdf", ".binary", ".bsdf", ...).
+std::string measuredExtension(const std::filesystem::path& path);
 
 // ---- Lambert -------------------------------------------------------------------------------
 // albedo / pi everywhere: a 1 x 1 x 1 table.

@@ -10,7 +10,6 @@
 #include <glm/gtc/matrix_transform.hpp>
 
 #include <algorithm>
-#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -377,9 +376,7 @@ private:
                         mat.spectrumToRgb = io::SpectrumToRgb::PbrtV2;
                     else if (conversion != "balanced")
                         fail(cp, "unknown conversion \"" + excerpt(conversion) + "\" (known: balanced, pbrt-v2)");
-                    std::string ext = mat.file.extension().string();
-                    std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char ch) { return char(std::tolower(ch)); });
-                    if (ext != ".brdf")
+                    if (io::measuredExtension(mat.file) != ".brdf")
                         fail(cp, "applies to spectral Cornell .brdf files only, not " + mat.file.filename().string());
                 }
             } else {
