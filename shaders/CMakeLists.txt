@@ -1,6 +1,7 @@
 srbf_add_shaders(srbf_kernels
   test_sg.comp
   test_texel.comp
+  test_rgl.comp
   trace_rays.comp
   render.comp
   render_srbf.comp

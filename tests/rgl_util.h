@@ -120,3 +120,25 @@ inline std::vector<TensorField> ggxModelFields() {
 }
 
 }  // namespace srbf::test
+
+namespace srbf::test {
+
+// The GGX model's fields with a luminance warp that is not uniform (a positive ramp in both
+// coordinates, different for each theta_i), so that tests of the sampling warps exercise the
+// luminance warp and its interpolation between theta_i. f no longer depends on it.
+inline std::vector<TensorField> ggxShapedLuminanceFields() {
+    std::vector<TensorField> fields = ggxModelFields();
+    for (TensorField& f : fields) {
+        if (f.name != "luminance") continue;
+        const std::uint64_t nt = f.shape[1], ny = f.shape[2], nx = f.shape[3];
+        std::vector<float> v;
+        for (std::uint64_t t = 0; t < nt; ++t)
+            for (std::uint64_t y = 0; y < ny; ++y)
+                for (std::uint64_t x = 0; x < nx; ++x)
+                    v.push_back(float(0.2 + double(x) / double(nx - 1) * (1.0 + double(t)) + 2.0 * double(y) / double(ny - 1)));
+        f = floats("luminance", f.shape, v);
+    }
+    return fields;
+}
+
+}  // namespace srbf::test

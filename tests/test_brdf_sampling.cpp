@@ -1,6 +1,7 @@
-// BRDF importance sampling of measured tables (integrator.glsl's materialSample/materialPdf,
-// run here on the CPU; the GPU runs the same code, checked by test_render): the pdf integrates
-// to 1 over the hemisphere and samples follow it (chi-square).
+// BRDF importance sampling of measured tables and of RGL files' own warps (integrator.glsl's
+// materialSample/materialPdf, rgl_warp.glsl, run here on the CPU; the GPU runs the same code,
+// checked by test_render): the pdf integrates to 1 over the hemisphere and samples follow it
+// (chi-square).
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -10,11 +11,14 @@
 #include <random>
 #include <tuple>
 
+#include "file_util.h"
 #include "io/brdf.h"
+#include "io/rgl_bsdf.h"
 #include "lib/integrator.glsl"
 #include "mesh_util.h"
 #include "render/brdf_sampling.h"
 #include "render/distribution.h"
+#include "rgl_util.h"
 #include "stats_util.h"
 
 using namespace srbf;
@@ -464,4 +468,147 @@ TEST(ProductSampling, TechniqueWithItsEnvShareFollowsItsPdf) {
         EXPECT_GT(c.chi2.p, 0.01);
         EXPECT_LT(worstPdf, 1e-6);
     }
+}
+
+namespace {
+
+// The GGX test model with a shaped luminance warp (rgl_util.h) as the renderer holds it: its
+// warps' block in a float array, after a few other floats so that offsets from the block's
+// start are exercised.
+struct RglMaterial {
+    io::RglBsdf bsdf;
+    std::vector<float> data;
+    std::uint32_t base;
+    RglMaterial(const std::filesystem::path& file) : bsdf(file), data(5, 0.0f), base(render::appendRglWarps(bsdf, data)) {}
+};
+
+const RglMaterial& rglMaterial() {
+    static const RglMaterial m([] {
+        const std::filesystem::path file = test::tmpDir() / "ggx_shaped_rgb.bsdf";
+        test::writeText(file, test::tensorFile(test::ggxShapedLuminanceFields()));
+        return file;
+    }());
+    return m;
+}
+
+// rglSample and rglPdf at wo against the pdf for pdfWo, over the sphere (checkSphereSampler).
+SphereCheck checkRglSampler(const RglMaterial& m, vec3 wo, vec3 pdfWo, std::uint32_t seed) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    return checkSphereSampler([&](vec3 w) { return double(rglPdf(m.data.data(), m.base, pdfWo, w)); },
+                              [&](vec3& w) {
+                                  float pdf;
+                                  w = rglSample(m.data.data(), m.base, wo, vec2(u(rng), u(rng)), pdf);
+                                  return pdf > 0.0f;
+                              },
+                              false, 8, 400000);
+}
+
+}  // namespace
+
+TEST(RglWarp, SharedCodeMatchesTheCpuRglBsdf) {
+    // The shared header in float against io::RglBsdf in double, for the same uniforms: the
+    // same directions and pdfs, and the same pdf and f at random directions.
+    const RglMaterial& m = rglMaterial();
+    std::mt19937 rng(21);
+    std::uniform_real_distribution<double> U(0.0, 1.0);
+    const int n = 20000;
+    int mismatched = 0, sampled = 0;
+    double worstDir = 0.0, worstPdf = 0.0, worstPdfAt = 0.0, worstEval = 0.0;
+    for (int k = 0; k < n; ++k) {
+        const glm::dvec3 wo(dirFrom(U(rng), 2.0 * M_PI * U(rng)));
+        const glm::dvec2 u(U(rng), U(rng));
+        const io::RglBsdf::Sample ref = m.bsdf.sample(wo, u);
+        float pdf;
+        const vec3 wi = rglSample(m.data.data(), m.base, vec3(wo), vec2(u), pdf);
+        if ((ref.pdf > 0.0) != (pdf > 0.0f)) {
+            ++mismatched;  // a half vector that reflects wo onto the horizon, within float rounding
+            continue;
+        }
+        if (ref.pdf > 0.0) {
+            ++sampled;
+            worstDir = std::max(worstDir, glm::length(glm::dvec3(wi) - ref.wi));
+            worstPdf = std::max(worstPdf, std::abs(pdf - ref.pdf) / ref.pdf);
+        }
+        const glm::dvec3 probe(dirFrom(U(rng), 2.0 * M_PI * U(rng)));
+        const double p = m.bsdf.pdf(probe, wo);
+        if (p > 1e-3) worstPdfAt = std::max(worstPdfAt, std::abs(rglPdf(m.data.data(), m.base, vec3(wo), vec3(probe)) - p) / p);
+        const glm::dvec3 f = m.bsdf.eval(probe, wo);
+        const vec3 g = rglEval(m.data.data(), m.base, vec3(wo), vec3(probe));
+        for (int c = 0; c < 3; ++c)
+            if (f[c] > 1e-3) worstEval = std::max(worstEval, std::abs(g[c] - f[c]) / f[c]);
+    }
+    std::printf("float header vs double RglBsdf, %d draws (%d sampled): direction %.3g, sample pdf %.3g, pdf and f at "
+                "random directions %.3g, %.3g (relative), %d disagree on below-horizon\n",
+                n, sampled, worstDir, worstPdf, worstPdfAt, worstEval, mismatched);
+    EXPECT_GT(sampled, n * 3 / 4);
+    EXPECT_LE(mismatched, n / 2000);
+    EXPECT_LT(worstDir, 1e-4);
+    EXPECT_LT(worstPdf, 1e-3);
+    EXPECT_LT(worstPdfAt, 1e-3);
+    EXPECT_LT(worstEval, 1e-3);
+}
+
+TEST(RglWarp, SamplesFollowThePdfWhichIntegratesToOne) {
+    const RglMaterial& m = rglMaterial();
+    const std::vector<std::array<float, 2>> views = {{0.0f, 0.0f}, {0.6f, 1.0f}, {1.1f, -2.0f}, {1.45f, 0.4f}};
+    const double alpha = test::sidak(0.01, int(views.size()) + 1);
+    std::uint32_t seed = 31;
+    for (auto [thetaO, phiO] : views) {
+        const vec3 wo = dirFrom(std::cos(thetaO), phiO);
+        const SphereCheck c = checkRglSampler(m, wo, wo, seed++);
+        const double failed = double(c.failed) / 400000;
+        std::printf("RGL warp, theta_o %.2f: pdf integral %.5f + below the horizon %.5f, chi2 %.1f (dof %d) p = %.3g\n",
+                    thetaO, c.integral, failed, c.chi2.stat, c.chi2.dof, c.chi2.p);
+        // Samples reflected below the horizon have no pdf: with them the total is 1 (the
+        // failures' share has a standard error below 8e-4 at these counts).
+        EXPECT_NEAR(c.integral + failed, 1.0, 5e-3);
+        EXPECT_GT(c.chi2.p, alpha);
+    }
+    // The BRDF technique of an RGL material: its warps mixed with the cosine share.
+    MaterialGpu g{};
+    g.kind = kMaterialRgl;
+    g.cosineShare = kBrdfDefensive;
+    g.rglOffset = m.base;
+    SceneView view{};
+    view.rgl = m.data.data();
+    const vec3 wo = dirFrom(std::cos(0.8), 2.5);
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    const SphereCheck c = checkSphereSampler([&](vec3 w) { return double(materialPdf(view, g, w, wo)); },
+                                             [&](vec3& w) {
+                                                 w = materialSample(view, g, wo, vec3(u(rng), u(rng), u(rng)));
+                                                 return w.z > 0.0f;
+                                             },
+                                             false, 8, 400000);
+    const double failed = double(c.failed) / 400000;
+    std::printf("RGL material (cosine share %.2f), theta_o 0.80: pdf integral %.5f + below the horizon %.5f, chi2 %.1f "
+                "(dof %d) p = %.3g\n",
+                g.cosineShare, c.integral, failed, c.chi2.stat, c.chi2.dof, c.chi2.p);
+    EXPECT_NEAR(c.integral + failed, 1.0, 5e-3);
+    EXPECT_GT(c.chi2.p, alpha);
+}
+
+TEST(RglWarp, ChiSquareSeesASmallError) {
+    // Power: the same test, with the pdf of a view tilted by 0.03 rad in theta_o (the lobe
+    // moves by about twice that) or of the model's uniform luminance, must reject (p < 1e-6).
+    const RglMaterial& m = rglMaterial();
+    const vec3 wo = dirFrom(std::cos(0.6), 1.0), tilted = dirFrom(std::cos(0.63), 1.0);
+    const SphereCheck c = checkRglSampler(m, wo, tilted, 41);
+    std::printf("RGL warp, samples at theta_o 0.60 against the pdf at 0.63: p = %.3g\n", c.chi2.p);
+    EXPECT_LT(c.chi2.p, 1e-6);
+    const std::filesystem::path uniform = test::tmpDir() / "ggx_uniform_rgb.bsdf";
+    test::writeText(uniform, test::tensorFile(test::ggxModelFields()));
+    const RglMaterial flat(uniform);
+    std::mt19937 rng(42);
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    const SphereCheck d = checkSphereSampler([&](vec3 w) { return double(rglPdf(flat.data.data(), flat.base, wo, w)); },
+                                             [&](vec3& w) {
+                                                 float pdf;
+                                                 w = rglSample(m.data.data(), m.base, wo, vec2(u(rng), u(rng)), pdf);
+                                                 return pdf > 0.0f;
+                                             },
+                                             false, 8, 400000);
+    std::printf("RGL warp, shaped luminance samples against the uniform luminance pdf: p = %.3g\n", d.chi2.p);
+    EXPECT_LT(d.chi2.p, 1e-6);
 }

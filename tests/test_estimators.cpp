@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <functional>
 #include <random>
 #include <vector>
@@ -17,6 +18,7 @@
 #include <glm/gtc/packing.hpp>
 
 #include "io/brdf.h"
+#include "io/rgl_bsdf.h"
 #include "io/image.h"
 #include "lib/latlong.glsl"
 #include "mesh_util.h"
@@ -158,8 +160,13 @@ void checkUnbiased(const std::vector<io::Image>& images, const std::vector<scene
     setTestLobes(prepared, sun);
     render::Renderer renderer(test::gpuContext(), prepared);
     Brdf f = [&](vec3, vec3) { return albedo / float(M_PI); };
+    // The BRDF the kernels evaluate: the table, or an RGL file's own parameterisation.
     io::BrdfTable table;
-    if (!measured.empty()) {
+    std::optional<io::RglBsdf> rgl;
+    if (!measured.empty() && io::measuredExtension(measured) == ".bsdf") {
+        rgl.emplace(measured);
+        f = [&](vec3 wi, vec3 wo) { return vec3(rgl->eval(glm::dvec3(wi), glm::dvec3(wo))); };
+    } else if (!measured.empty()) {
         table = io::loadMeasured(measured);
         f = [&](vec3 wi, vec3 wo) { return table.eval(wi, wo); };
     }
@@ -211,8 +218,8 @@ io::Image skyWithPatch() {
 
 // Every pixel is an independent estimate of the same integral (the Sobol' sampler scrambles
 // each pixel independently), so the image mean has a known standard error. |z| <= 4 over the
-// 246 (case, sampler, channel) triples of these five tests fails a correct estimator with
-// probability < 1.6e-2.
+// 270 (case, sampler, channel) triples of these five tests fails a correct estimator with
+// probability < 1.8e-2.
 TEST_F(EstimatorTest, EveryMethodConvergesUnderASmoothSky) {
     const io::Image sky = makeMap(64, 32, [](int x, int y) { return vec3(0.3f + 0.01f * y, 0.4f, 0.5f + 0.005f * x); });
     checkUnbiased({sky}, {{save("sky.exr", sky), test::rotationY(30.0f), 1.0f}},
@@ -303,19 +310,26 @@ TEST_F(EstimatorTest, MeasuredGarnetRedConvergesWithEveryMethod) {
 }
 
 TEST_F(EstimatorTest, MeasuredRglConvergesWithEveryMethod) {
-    // An RGL .bsdf (the analytic GGX model of rgl_util.h) through the scene's measured path:
-    // read, tabulated, sampled like the other formats.
+    // An RGL .bsdf (the analytic GGX model of rgl_util.h, with a shaped luminance warp)
+    // through the scene's measured path: evaluated and sampled through its own warps
+    // (kMaterialRgl) by every technique that samples the material (brdf, mis, mis compensated,
+    // ris and ris's table target, rglPdf; srbf with the table proposal), against the
+    // reference of io::RglBsdf::eval.
     const std::filesystem::path file = test::tmpDir() / "ggx_rgb.bsdf";
     {
         std::ofstream out(file, std::ios::binary);
-        out << test::tensorFile(test::ggxModelFields());
+        out << test::tensorFile(test::ggxShapedLuminanceFields());
         ASSERT_TRUE(out.good());
     }
     const io::Image sky = skyWithPatch();
     checkUnbiased({sky}, {{save("sky_patch.exr", sky), test::rotationY(30.0f), 1.0f}},
                   {{"brdf", kMethodBrdf, kHeuristicPower, 2048},
                    {"mis power", kMethodMis, kHeuristicPower, 128},
-                   {"srbf", kMethodSrbf, kHeuristicPower, 64}},
+                   {"mis compensated", kMethodMis, kHeuristicPower, 128, kSrbfRis, true},
+                   {"ris", kMethodRis, kHeuristicPower, 64},
+                   {"ris table", kMethodRis, kHeuristicPower, 64, kSrbfRis, false, kRisTargetTable},
+                   {"srbf", kMethodSrbf, kHeuristicPower, 64},
+                   {"srbf table proposal", kMethodSrbf, kHeuristicPower, 128, kSrbfRis, false, kRisTargetSrbf, kRisProposalTable}},
                   file, test::rotationY(30.0f) * latlongTexelDirection(23, 10, 64, 32));
 }
 

@@ -9,15 +9,22 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <random>
 #include <set>
 
+#include "gpu/buffer.h"
+#include "gpu/kernel.h"
 #include "io/brdf.h"
+#include "io/rgl_bsdf.h"
 #include "io/image.h"
 #include "lib/latlong.glsl"
 #include "mesh_util.h"
+#include "render/brdf_sampling.h"
 #include "render/prepared_scene.h"
 #include "render/renderer.h"
+#include "rgl_util.h"
 #include "scene/scene.h"
+#include "spv/test_rgl.spv.h"
 
 using namespace srbf;
 
@@ -387,4 +394,120 @@ TEST_F(RenderTest, BundledSceneNormalsMatchTheCommittedReference) {
     // Another GPU may round a silhouette pixel the other way: at most 0.2% of the pixels.
     EXPECT_LE(differing, pixels / 500);
     EXPECT_LE(sumAbs / pixels, 1e-3);
+}
+
+TEST_F(RenderTest, RglWarpsOnTheGpuMatchTheCpu) {
+    // rgl_warp.glsl in a kernel of its own (shaders/test_rgl.comp) against the same code on the
+    // CPU, for the same wo and uniforms: sampled direction, its pdf, rglPdf at it and at a
+    // random direction, rglEval there. The test model with a shaped luminance warp (rgl_util.h).
+    const std::filesystem::path file = test::tmpDir() / "ggx_shaped_rgb.bsdf";
+    test::writeText(file, test::tensorFile(test::ggxShapedLuminanceFields()));
+    const io::RglBsdf bsdf(file);
+    std::vector<float> data(3, 0.0f);  // the block after other data, as in a scene
+    const std::uint32_t base = render::appendRglWarps(bsdf, data);
+    const std::uint32_t n = 8192;
+    std::mt19937 rng(17);
+    std::uniform_real_distribution<float> U(0.0f, 1.0f);
+    auto hemisphere = [&] {
+        const float z = U(rng), phi = 6.2831853f * U(rng), r = std::sqrt(std::max(0.0f, 1.0f - z * z));
+        return vec3(r * std::cos(phi), r * std::sin(phi), z);
+    };
+    std::vector<vec4> in;
+    for (std::uint32_t i = 0; i < n; ++i) {
+        in.emplace_back(hemisphere(), U(rng));
+        in.emplace_back(hemisphere(), U(rng));
+    }
+    gpu::Context& ctx = test::gpuContext();
+    const gpu::Buffer rglBuf = gpu::Buffer::storage(ctx, std::span<const float>(data));
+    const gpu::Buffer inBuf = gpu::Buffer::storage(ctx, std::span<const vec4>(in));
+    const gpu::Buffer outBuf(ctx, 3 * n * sizeof(vec4), VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+    gpu::Kernel kernel(ctx, "test_rgl", std::span<const std::uint32_t>(kSpv_test_rgl, sizeof(kSpv_test_rgl) / 4), 8);
+    const std::uint32_t push[2] = {base, n};
+    kernel.run({&rglBuf, &inBuf, &outBuf}, gpu::groupsFor(n, 64), 1, 1, push, 8);
+    const std::vector<vec4> out = outBuf.download<vec4>(3 * n);
+    int flips = 0, sampled = 0;
+    double worstDir = 0.0, worstPdf = 0.0, worstEval = 0.0;
+    auto rel = [](float a, float b) { return b > 0.0f ? std::abs(double(a) - b) / b : std::abs(double(a)); };
+    for (std::uint32_t i = 0; i < n; ++i) {
+        const vec3 wo(in[2 * i]), probe(in[2 * i + 1]);
+        float pdf;
+        const vec3 wi = rglSample(data.data(), base, wo, vec2(in[2 * i].w, in[2 * i + 1].w), pdf);
+        const vec3 f = rglEval(data.data(), base, wo, probe);
+        for (int k = 0; k < 3; ++k)
+            for (int c = 0; c < 4; ++c) ASSERT_TRUE(std::isfinite(out[3 * i + k][c])) << i;
+        for (int c = 0; c < 3; ++c) worstEval = std::max(worstEval, rel(out[3 * i + 2][c], f[c]));
+        worstPdf = std::max(worstPdf, rel(out[3 * i + 1].y, rglPdf(data.data(), base, wo, probe)));
+        if ((out[3 * i].w > 0.0f) != (pdf > 0.0f)) {
+            ++flips;
+            continue;
+        }
+        sampled += pdf > 0.0f;
+        worstDir = std::max(worstDir, double(length(vec3(out[3 * i]) - wi)));
+        worstPdf = std::max({worstPdf, rel(out[3 * i].w, pdf), rel(out[3 * i + 1].x, rglPdf(data.data(), base, wo, wi))});
+    }
+    std::printf("RGL warps, GPU vs CPU on %u draws (%d sampled): direction %.3g, pdfs %.3g, eval %.3g relative, %d "
+                "disagree on below-horizon\n",
+                n, sampled, worstDir, worstPdf, worstEval, flips);
+    EXPECT_GT(sampled, int(n) * 3 / 4);
+    // A half vector that reflects wo within rounding of the horizon can land on either side.
+    // The pdfs go through the cdf differences of the inversions (target - cdf, a few ulp of 1
+    // against a cell's share), which lavapipe's arithmetic rounds differently: 5e-4.
+    EXPECT_LE(flips, int(n) / 1000);
+    EXPECT_LT(worstDir, 1e-4);
+    EXPECT_LT(worstPdf, 5e-4);
+    EXPECT_LT(worstEval, 1e-4);
+}
+
+TEST_F(RenderTest, RglMaterialsRenderTheSameOnTheGpuAndTheCpu) {
+    // Two materials naming one RGL file share one block of warps; the render kernels read it
+    // through kBindRgl: mis (rglEval, rglSample, rglPdf) against the CPU reference. (The
+    // estimator tests run every method on an RGL material.)
+    const auto env = writeEnv("rgl_patch.exr", 64, 32, [](vec3 d, int, int) {
+        return vec3(0.2f + 0.1f * d.y) + (dot(d, normalize(vec3(1.0f, 1.0f, 0.5f))) > 0.9f ? vec3(20.0f) : vec3(0.0f));
+    });
+    const std::filesystem::path file = test::tmpDir() / "ggx_shaped_rgb.bsdf";
+    test::writeText(file, test::tensorFile(test::ggxShapedLuminanceFields()));
+    scene::Scene s = sphereScene(env, vec3(0.5f), 24);
+    scene::Material m;
+    m.name = "felt";
+    m.type = scene::Material::Type::Measured;
+    m.file = file;
+    s.materials = {m, m};
+    for (std::size_t t = 0; t < s.mesh.material.size(); ++t) s.mesh.material[t] = std::uint32_t(t % 2);
+    const render::PreparedScene prepared = render::prepareScene(s);
+    std::vector<float> one;
+    render::appendRglWarps(io::RglBsdf(file), one);
+    ASSERT_EQ(prepared.materials.size(), 2u);
+    EXPECT_EQ(prepared.materials[0].kind, kMaterialRgl);
+    EXPECT_EQ(prepared.materials[1].rglOffset, prepared.materials[0].rglOffset);
+    EXPECT_EQ(prepared.rgl.size(), one.size());
+    EXPECT_EQ(prepared.materials[0].distLength, 0u);  // no table distributions
+    render::Renderer renderer(test::gpuContext(), prepared);
+    {
+        const std::uint32_t method = kMethodMis;
+        const render::RenderOptions options{.method = method, .spp = 4, .sppPerPass = 4};
+        const io::Image img = renderer.render(options);
+        const SceneView view = prepared.view();
+        double meanGpu = 0.0, meanCpu = 0.0;
+        int differing = 0;
+        for (int y = 0; y < img.height; ++y)
+            for (int x = 0; x < img.width; ++x) {
+                std::uint32_t done = 0;
+                const vec4 sum = renderPixelPass(view, render::makeRenderPush(prepared, options, 0, 4), uvec2(x, y), 0u, done);
+                double e = 0.0;
+                for (int c = 0; c < 3; ++c) {
+                    const double ref = sum[c] / 4.0f;
+                    e = std::max(e, std::abs(img.texel(x, y)[c] - ref) / std::max(ref, 1e-3));
+                    meanGpu += img.texel(x, y)[c];
+                    meanCpu += ref;
+                }
+                differing += e > 1e-4;
+            }
+        std::printf("RGL sphere, method %u: %d of %d pixels differ by more than 1e-4, means %.6f vs %.6f\n", method,
+                    differing, img.width * img.height, meanGpu, meanCpu);
+        EXPECT_GT(meanCpu, 0.0);
+        // As GpuMatchesCpuReference: discrete decisions may flip on a few pixels.
+        EXPECT_LE(differing, img.width * img.height / 256) << method;
+        EXPECT_NEAR(meanGpu, meanCpu, 1e-4 * meanCpu) << method;
+    }
 }

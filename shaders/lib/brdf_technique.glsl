@@ -1,6 +1,6 @@
 // The BRDF technique (sampleBrdf / pdfBrdf) of brdf, mis, brdf-srbf, the products technique's
 // partner and the RIS candidates: the material's own importance sampling (materialSample: a
-// Lambert's cosine, a measured table's rho cos with a cosine share), or the fitted SRBF rho cos
+// Lambert's cosine, a measured table's rho cos or an RGL file's warps, with a cosine share), or the fitted SRBF rho cos
 // lobes of the theta_o bin as a mixture with the material's cosine share (the paper's
 // SRBF-based BRDF importance sampling). Directions and pdfs are in the local shading frame.
 #ifndef SRBF_BRDF_TECHNIQUE_GLSL

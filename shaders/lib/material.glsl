@@ -1,11 +1,12 @@
 // Materials in the local shading frame (z = shading normal): evaluation, and their own
 // importance sampling (materialSample / materialPdf: a Lambert's cosine, a measured table's
-// tabulated rho cos mixed with the cosine).
+// tabulated rho cos or an RGL file's own warps, mixed with the cosine).
 #ifndef SRBF_MATERIAL_GLSL
 #define SRBF_MATERIAL_GLSL
 #include "brdf_table.glsl"
 #include "distribution.glsl"
 #include "frame.glsl"
+#include "rgl_warp.glsl"
 #include "sampling.glsl"
 #include "scene.glsl"
 
@@ -15,6 +16,7 @@ SRBF_BEGIN
 SRBF_FN vec3 materialEval(SCENE_PARAM MaterialGpu m, vec3 wi, vec3 wo) {
     if (wi.z <= 0.0f || wo.z <= 0.0f) return vec3(0.0f);
     if (m.kind == kMaterialLambert) return m.albedo * kInvPi;
+    if (m.kind == kMaterialRgl) return rglEval(SCENE_RGL m.rglOffset, wo, wi);
     BrdfTableDesc t;
     t.nThetaH = m.nThetaH;
     t.nThetaD = m.nThetaD;
@@ -31,26 +33,32 @@ SRBF_FN uint brdfBin(vec3 wo) {
 }
 
 // What materialPdf and materialSample need of wo, computed once per shading point: the
-// offset of the theta_o bin's sampling distribution (measured) and phi_o.
+// offset of the theta_o bin's sampling distribution (measured), or of the material's warps
+// (RGL), phi_o and wo.
 struct MaterialSampling {
     uint offset;
     float phiO;
+    vec3 wo;
 };
 
 SRBF_FN MaterialSampling materialSampling(MaterialGpu m, vec3 wo) {
     MaterialSampling ms;
     ms.phiO = atan(wo.y, wo.x);
-    ms.offset = m.kind == kMaterialLambert ? 0u : m.distOffset + brdfBin(wo) * m.distLength;
+    ms.wo = wo;
+    ms.offset = m.kind == kMaterialLambert ? 0u
+                : m.kind == kMaterialRgl   ? m.rglOffset
+                                           : m.distOffset + brdfBin(wo) * m.distLength;
     return ms;
 }
 
 // The two parts of materialSample's solid-angle pdf at wi (wo above the horizon: ms is
-// materialSampling's for it): x, the tabulated rho cos distribution (Lambert: the cosine), and
-// y, the cosine's; the pdf is materialPdfMix of them.
+// materialSampling's for it): x, the tabulated rho cos distribution (Lambert: the cosine; RGL:
+// its warps' density, rglPdf), and y, the cosine's; the pdf is materialPdfMix of them.
 SRBF_FN vec2 materialPdfParts(SCENE_PARAM MaterialGpu m, MaterialSampling ms, vec3 wi) {
     if (wi.z <= 0.0f) return vec2(0.0f);
     float pdfCos = pdfCosineHemisphere(wi.z);
     if (m.kind == kMaterialLambert) return vec2(pdfCos);
+    if (m.kind == kMaterialRgl) return vec2(rglPdf(SCENE_RGL ms.offset, ms.wo, wi), pdfCos);
     float sinThetaI = length(vec2(wi.x, wi.y));
     if (sinThetaI <= 0.0f) return vec2(0.0f, pdfCos);
     float thetaI = atan(sinThetaI, wi.z);
@@ -82,9 +90,10 @@ SRBF_FN float materialPdf(SCENE_PARAM MaterialGpu m, vec3 wi, vec3 wo) {
 SRBF_FN vec3 materialSampleAt(SCENE_PARAM MaterialGpu m, MaterialSampling ms, vec3 u) {
     if (m.kind == kMaterialLambert) return sampleCosineHemisphere(vec2(u.y, u.z));
     if (u.y < m.cosineShare) return sampleCosineHemisphere(reuseAfterChoice(vec2(u.y, u.z), 0.0f, m.cosineShare));
+    vec2 p = reuseAfterChoice(vec2(u.y, u.z), m.cosineShare, 1.0f);
     float pdfUv;
-    vec2 uv = distSample(SCENE_DIST ms.offset, kBrdfPhiBins, kBrdfThetaBins,
-                         reuseAfterChoice(vec2(u.y, u.z), m.cosineShare, 1.0f), pdfUv);
+    if (m.kind == kMaterialRgl) return rglSample(SCENE_RGL ms.offset, ms.wo, p, pdfUv);
+    vec2 uv = distSample(SCENE_DIST ms.offset, kBrdfPhiBins, kBrdfThetaBins, p, pdfUv);
     float phi = kTwoPi * uv.x + ms.phiO;
     float theta = 0.5f * kPi * uv.y;
     float st = sin(theta);

@@ -26,7 +26,7 @@ const uint kRisTargetSrbf = 1u;   // lum(L) x the fitted SRBF rho cos lobes (+ k
 const uint kRisTargetTrue = 2u;   // lum(L f cos): the integrand without visibility (kMethodOracle)
 // Proposals of kMethodRis for its BRDF half of the candidates (RenderPush.risSettings >> 8; the
 // other half: env sampling).
-const uint kRisProposalTable = 0u;  // materialSample: the tabulated rho cos (+ cosine share)
+const uint kRisProposalTable = 0u;  // materialSample: the tabulated rho cos or RGL warps (+ cosine share)
 const uint kRisProposalSrbf = 1u;   // the fitted SRBF rho cos lobes as a mixture (+ cosine share)
 // The table and SRBF targets add this share of a cosine density so that they are positive on the
 // whole hemisphere, wherever the BRDF could be (the table's cells and the sharp lobes can be 0).
@@ -98,6 +98,9 @@ const uint kAovPrimitive = 3u;
 
 const uint kMaterialLambert = 0u;
 const uint kMaterialMeasured = 1u;  // dense RGB table (brdf_table.glsl)
+// An RGL .bsdf, evaluated and importance-sampled through the file's own parameterisation
+// (rgl_warp.glsl); its dense table (brdf_table.glsl) serves the SRBF fit.
+const uint kMaterialRgl = 2u;
 
 // BRDF importance sampling of measured tables: for each of kBrdfThetaOBins bins of theta_o, a
 // piecewise-constant distribution of rho * cos over the incident hemisphere on a grid of
@@ -124,7 +127,8 @@ const uint kBindDist = 7u;
 const uint kBindBrdfTexels = 8u;
 const uint kBindLobes = 9u;
 const uint kBindProgress = 10u;
-const uint kRenderBindings = 11u;
+const uint kBindRgl = 11u;  // every RGL material's warps and tables (rgl_warp.glsl), a storage buffer
+const uint kRenderBindings = 12u;
 
 struct RenderPush {
     vec3 eye;
@@ -158,7 +162,7 @@ struct MaterialGpu {
     vec3 albedo;          // Lambert: rgb
     uint kind;            // kMaterial*
     uint distOffset;      // measured: its kBrdfThetaOBins sampling distributions in the
-    uint distLength;      // distribution array, each distLength floats long
+    uint distLength;      // distribution array, each distLength floats long (RGL: none)
     float cosineShare;    // of its BRDF technique: the cosine share mixed into the table's or the
                           // fitted lobes' sampling (kBrdfDefensive unless --brdf-cosine-share)
     uint brdfLookup;      // measured: its table's lookup (kBrdfLookup*, --brdf-lookup)
@@ -169,7 +173,7 @@ struct MaterialGpu {
     uint firstLobe;       // its fitted rho * cos lobes: the first, the theta_o bins (uniform over
     uint lobeBins;        // [0, pi/2)), lobes per bin (0 bins: none); a bin's lobes are in the
     uint lobesPerBin;     // local frame with phi_o = 0
-    uint pad2;
+    uint rglOffset;       // kMaterialRgl: its block in the RGL array (rgl_warp.glsl)
 };
 
 // A spherical Gaussian lobe rgb * exp(sharpness (dot(w, axis) - 1)) for product sampling;

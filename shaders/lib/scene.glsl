@@ -6,7 +6,8 @@
 // `MaterialGpu materials[]`, `EnvMapGpu envmaps[]`, every sampling distribution behind
 // `#define DIST_FETCH(i)` (lib/distribution.glsl), and `vec3 brdfTableFetch(uint)`
 // reading the measured BRDF tables, and `SgLobeGpu lobeFetch(uint)` reading the SRBF lobes
-// (env lobes first, then every material's BRDF lobes). C++ callers pass a SceneView first
+// (env lobes first, then every material's BRDF lobes), and `#define RGL_FETCH(i)` reading the
+// RGL materials' warps (lib/rgl_warp.glsl). C++ callers pass a SceneView first
 // (SCENE_PARAM / SCENE_ARG).
 #ifndef SRBF_SCENE_GLSL
 #define SRBF_SCENE_GLSL
@@ -27,6 +28,7 @@ struct SceneView {
     const float* dist;
     std::span<const float> brdfTexels;
     const SgLobeGpu* lobes;
+    const float* rgl;
 };
 #define SCENE_PARAM const SceneView &scene,
 #define SCENE_ARG scene,
@@ -39,7 +41,9 @@ struct SceneView {
 #define SCENE_DIST scene.dist,
 #define SCENE_BRDF scene.brdfTexels,
 #define SCENE_LOBE(i) scene.lobes[i]
+#define SCENE_RGL scene.rgl,
 #else
+#define SCENE_RGL
 #define SCENE_LOBE(i) lobeFetch(i)
 #define SCENE_DIST
 #define SCENE_BRDF

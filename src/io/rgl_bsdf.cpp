@@ -396,8 +396,9 @@ double RglBsdf::pdf(glm::dvec3 wi, glm::dvec3 wo) const {
     return v.pdf * lum / (4.0 * glm::dot(wo, wm) * std::max(2.0 * kPiD * kPiD * um.x * std::sin(m.theta), 1e-6));
 }
 
-BrdfTable loadRgl(const std::filesystem::path& path) {
-    const RglBsdf bsdf(path);
+BrdfTable loadRgl(const std::filesystem::path& path) { return tabulateRgl(RglBsdf(path), path); }
+
+BrdfTable tabulateRgl(const RglBsdf& bsdf, const std::filesystem::path& path) {
     return tabulate(
         kMerlThetaH, kMerlThetaD, kMerlPhiD,
         [&](const glm::dvec3& wi, const glm::dvec3& wo) {

@@ -56,6 +56,15 @@ public:
     Sample sample(glm::dvec2 u, std::span<const double> param) const;  // p and its density
     Sample invert(glm::dvec2 p, std::span<const double> param) const;  // u and p's density
 
+    // The grid, the parameter values and the tables as sample, invert and eval read them
+    // (normalised; marginal and conditional are empty unless the warp is a distribution).
+    std::uint32_t nx() const { return nx_; }
+    std::uint32_t ny() const { return ny_; }
+    const std::vector<std::vector<float>>& params() const { return params_; }
+    const std::vector<float>& data() const { return data_; }
+    const std::vector<float>& marginal() const { return marginal_; }
+    const std::vector<float>& conditional() const { return conditional_; }
+
 private:
     struct Slices {
         std::array<std::uint32_t, 8> offset{};  // slice index of each corner
@@ -86,14 +95,22 @@ public:
     Sample sample(glm::dvec3 wo, glm::dvec2 u) const;
     double pdf(glm::dvec3 wi, glm::dvec3 wo) const;
     const std::string& description() const { return description_; }
+    // The warps (vndf, luminance) and tables (rgb, conditioned on phi_o, theta_o and the
+    // channel; ndf; sigma) that eval, sample and pdf read.
+    const Warp2D& vndf() const { return vndf_; }
+    const Warp2D& luminance() const { return luminance_; }
+    const Warp2D& rgb() const { return rgb_; }
+    const Warp2D& ndf() const { return ndf_; }
+    const Warp2D& sigma() const { return sigma_; }
 
 private:
     std::string description_;
     Warp2D ndf_, sigma_, vndf_, luminance_, rgb_;
 };
 
-// Reads an RGL file and tabulates it at MERL's resolution like the other measured formats
-// (eval at the cell centres, wo = the table's outgoing direction).
+// Tabulates an RGL BSDF at MERL's resolution like the other measured formats (eval at the cell
+// centres, wo = the table's outgoing direction); `path` names it in errors. loadRgl reads the file.
+BrdfTable tabulateRgl(const RglBsdf& bsdf, const std::filesystem::path& path);
 BrdfTable loadRgl(const std::filesystem::path& path);
 
 }  // namespace srbf::io

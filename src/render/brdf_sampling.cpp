@@ -4,6 +4,7 @@
 #include <span>
 
 #include "lib/render_layout.glsl"
+#include "lib/rgl_warp.glsl"
 #include "render/distribution.h"
 
 namespace srbf::render {
@@ -32,6 +33,36 @@ std::uint32_t appendBrdfSamplingDistributions(const io::BrdfTable& table, std::v
         appendDistribution2D(weights, kBrdfPhiBins, kBrdfThetaBins, out);
     }
     return std::uint32_t((out.size() - start) / kBrdfThetaOBins);
+}
+
+std::uint32_t appendRglWarps(const io::RglBsdf& bsdf, std::vector<float>& out) {
+    const std::size_t base = out.size();
+    std::vector<float> block(kRglHeaderSize, 0.0f);
+    auto put = [&](std::uint32_t word, std::size_t value) { block[word] = glm::uintBitsToFloat(std::uint32_t(value)); };
+    auto append = [&](const std::vector<float>& v) {
+        const std::size_t at = block.size();
+        block.insert(block.end(), v.begin(), v.end());
+        return at;
+    };
+    // The warps and rgb are conditioned on the same (phi_i, theta_i) grid (rgb: then the channel).
+    const std::vector<std::vector<float>>& params = bsdf.vndf().params();
+    put(kRglPhiCount, params[0].size());
+    put(kRglThetaCount, params[1].size());
+    put(kRglPhiAt, append(params[0]));
+    put(kRglThetaAt, append(params[1]));
+    for (auto [header, warp] : {std::pair{kRglVndf, &bsdf.vndf()}, std::pair{kRglLuminance, &bsdf.luminance()},
+                                std::pair{kRglRgb, &bsdf.rgb()}, std::pair{kRglNdf, &bsdf.ndf()},
+                                std::pair{kRglSigma, &bsdf.sigma()}}) {
+        put(header, warp->nx());
+        put(header + 1, warp->ny());
+        put(header + 2, append(warp->data()));
+        if (header == kRglVndf || header == kRglLuminance) {
+            put(header + 3, append(warp->marginal()));
+            put(header + 4, append(warp->conditional()));
+        }
+    }
+    out.insert(out.end(), block.begin(), block.end());
+    return std::uint32_t(base);
 }
 
 }  // namespace srbf::render

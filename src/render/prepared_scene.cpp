@@ -3,6 +3,7 @@
 #include "io/files.h"
 
 #include <algorithm>
+#include <optional>
 #include <cstddef>
 #include <cmath>
 #include <span>
@@ -92,25 +93,33 @@ PreparedScene prepareScene(const scene::Scene& scene, std::vector<io::Image>* en
             g = same->second;
             g.albedo = m.albedo;
         } else if (m.type == scene::Material::Type::Measured) {
-            io::BrdfTable table = io::loadMeasured(m.file, m.spectrumToRgb);
+            // RGL files are sampled through their own warps, the other formats through the table.
+            const bool rgl = io::measuredExtension(m.file) == ".bsdf";
+            std::optional<io::RglBsdf> rglBsdf;
+            if (rgl) rglBsdf.emplace(m.file);
+            io::BrdfTable table = rgl ? io::tabulateRgl(*rglBsdf, m.file) : io::loadMeasured(m.file, m.spectrumToRgb);
             table.lookup = options.brdfLookup;
             const std::uint32_t base = std::uint32_t(p.brdfTexels.size() / 3);
             p.brdfTexels.insert(p.brdfTexels.end(), table.rgb.begin(), table.rgb.end());
-            const std::uint32_t offset = std::uint32_t(p.dist.size());
-            const std::uint32_t length = appendBrdfSamplingDistributions(table, p.dist);
-            g.kind = kMaterialMeasured;
-            g.distOffset = offset;
-            g.distLength = length;
+            const std::size_t sizeBefore = (rgl ? p.rgl : p.dist).size();
+            if (rgl) {
+                g.kind = kMaterialRgl;
+                g.rglOffset = appendRglWarps(*rglBsdf, p.rgl);
+            } else {
+                g.kind = kMaterialMeasured;
+                g.distOffset = std::uint32_t(p.dist.size());
+                g.distLength = appendBrdfSamplingDistributions(table, p.dist);
+            }
             g.nThetaH = table.nThetaH;
             g.nThetaD = table.nThetaD;
             g.nPhiD = table.nPhiD;
             g.firstTexel = base;
             g.brdfLookup = table.lookup;
             loaded.emplace_back(&m, g);
-            std::printf("material %s: %s, table %ux%ux%u (%s), sampling distributions %s\n", m.name.c_str(),
+            std::printf("material %s: %s, table %ux%ux%u (%s), sampling %s %s\n", m.name.c_str(),
                         m.file.string().c_str(), table.nThetaH, table.nThetaD, table.nPhiD,
-                        mebibytes(std::uint64_t(table.rgb.size() / 3) * 16).c_str(),
-                        mebibytes(std::uint64_t(p.dist.size() - offset) * 4).c_str());
+                        mebibytes(std::uint64_t(table.rgb.size() / 3) * 16).c_str(), rgl ? "warps" : "distributions",
+                        mebibytes(std::uint64_t((rgl ? p.rgl : p.dist).size() - sizeBefore) * 4).c_str());
         }
         p.materials.push_back(g);
     }
@@ -223,6 +232,7 @@ PreparedScene prepareScene(const scene::Scene& scene, std::vector<io::Image>* en
     if (p.envTexels.empty()) p.envTexels.emplace_back(0.0f);  // keep the bindings valid
     if (p.dist.empty()) p.dist.push_back(0.0f);
     if (p.brdfTexels.empty()) p.brdfTexels.assign(3, 0.0f);
+    if (p.rgl.empty()) p.rgl.push_back(0.0f);
     return p;
 }
 

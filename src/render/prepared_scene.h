@@ -22,6 +22,7 @@ struct PreparedScene {
     std::vector<EnvMapGpu> envmaps;
     std::vector<float> dist;        // every sampling distribution (distribution.glsl layout)
     std::vector<float> brdfTexels;  // every measured BRDF table, RGB interleaved
+    std::vector<float> rgl;         // every RGL material's sampling warps (rgl_warp.glsl layout)
     std::vector<SgLobeGpu> lobes;   // SRBF lobes: the env lobes (world space) first, then materials'
     std::uint32_t envLobeCount = 0;
     bool envLobesSorted = false;    // in decreasing sgLogIntegralBound (setSrbfLobes sorts them)
@@ -32,7 +33,7 @@ struct PreparedScene {
     SceneView view() const {
         return SceneView{bvh.view(),    attrs.data(), materials.data(),
                          envTexels.data(), envmaps.data(), dist.data(),
-                         std::span<const float>(brdfTexels), lobes.data()};
+                         std::span<const float>(brdfTexels), lobes.data(), rgl.data()};
     }
 };
 
@@ -107,7 +108,8 @@ struct PrepareOptions {
 // Reads the environment maps (texel policy of srbf::io::readImage: NaN/Inf is an error,
 // negative texels are clamped and reported on stderr), builds their sampling distributions
 // (luminance x sin theta per texel; maps chosen in proportion to their scaled power), loads the
-// measured BRDFs (io::loadMeasured) with their sampling distributions, and builds the BVH.
+// measured BRDFs (io::loadMeasured) with their sampling distributions (RGL files: their own
+// warps, appendRglWarps), and builds the BVH.
 // envImages, if given, receives the decoded maps (in scene order), so that the SRBF fits need
 // not decode them again (prepareSrbfLobes). Prints each map's and measured table's memory.
 PreparedScene prepareScene(const scene::Scene& scene, std::vector<io::Image>* envImages = nullptr,

@@ -196,6 +196,11 @@ Renderer::Renderer(gpu::Context& context, const PreparedScene& scene)
       brdfTexels_(texels(context, rgbaTexels(scene.brdfTexels), VK_FORMAT_R32G32B32A32_SFLOAT)),
       lobes_(texels(context, scene.lobes, VK_FORMAT_R32G32B32A32_SFLOAT)),  // 2 texels per lobe
       kernels_(kKernelSlots) {
+    if (scene.rgl.size() * sizeof(float) > context.info().maxStorageBufferRange)
+        throw std::runtime_error("the scene's RGL sampling warps (" + std::to_string(scene.rgl.size() * sizeof(float) >> 20) +
+                                 " MiB) exceed this device's storage buffers (" +
+                                 std::to_string(context.info().maxStorageBufferRange >> 20) + " MiB)");
+    rgl_ = storage(context, scene.rgl);
     const std::uint64_t limit = context.info().maxTexelBufferElements;
     if (scene.dist.size() > limit)
         throw std::runtime_error("the scene's sampling distributions (" + std::to_string(scene.dist.size()) +
@@ -268,6 +273,7 @@ double Renderer::renderPass(gpu::Buffer& accum, const RenderOptions& options, st
     buffers[kBindBrdfTexels] = &brdfTexels_;
     buffers[kBindLobes] = &lobes_;
     buffers[kBindProgress] = &progress_;
+    buffers[kBindRgl] = &rgl_;
     gpu::Kernel& passKernel = kernel(kernelFor(options, pc));
     // lavapipe ends a shader invocation's loops after 65,535 iterations in all; the pixels that
     // ran out keep the samples they finished, and dispatching again resumes them (render_body.glsl).
