@@ -25,9 +25,10 @@ SgLobeGpu lobeFetch(uint i) {
     return l;
 }
 vec3 brdfTableFetch(uint i) { return texelFetch(uBrdfTexels, int(i)).rgb; }
-// The RGL materials' sampling warps (lib/rgl_warp.glsl).
-layout(std430, binding = kBindRgl) readonly buffer Rgl { float rglData[]; };
-#define RGL_FETCH(i) rglData[i]
+// The RGL materials' warps and tables (lib/rgl_warp.glsl), one R32F texel per float: lavapipe
+// reads texel buffers faster than storage buffers (README: measured on an RGL scene).
+layout(binding = kBindRgl) uniform samplerBuffer uRgl;
+#define RGL_FETCH(i) texelFetch(uRgl, int(i)).x
 layout(std430, binding = kBindAccum) buffer Accum { vec4 accum[]; };  // rgb sum, number of dropped non-finite samples
 // How far each pixel got in this pass (renderPixelPass) and how many pixels did not finish, or
 // made no progress at all in this dispatch; the host dispatches the pass again (kFlagResumePass)

@@ -4,11 +4,11 @@
 // out[3i + 1] = (rglPdf at the sample, rglPdf at wi, 0, 0), out[3i + 2] = (rglEval(wo, wi), 0).
 #extension GL_GOOGLE_include_directive : require
 layout(local_size_x = 64) in;
-layout(std430, binding = 0) readonly buffer Rgl { float rglData[]; };
+layout(binding = 0) uniform samplerBuffer uRgl;  // as the render kernels read it
 layout(std430, binding = 1) readonly buffer Inputs { vec4 inputs[]; };
 layout(std430, binding = 2) writeonly buffer Outputs { vec4 outputs[]; };
 layout(push_constant) uniform Push { uint base; uint count; } pc;
-#define RGL_FETCH(i) rglData[i]
+#define RGL_FETCH(i) texelFetch(uRgl, int(i)).x
 #include "lib/rgl_warp.glsl"
 
 void main() {

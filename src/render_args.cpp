@@ -174,10 +174,11 @@ render::PreparedScene loadPreparedScene(const RenderArgs& args, bool fitLobes,
     // What the device will hold (Renderer's buffers), so that a scene near its limits says where.
     const auto mib = [](std::size_t bytes) { return double(bytes) / (1024.0 * 1024.0); };
     std::printf("device memory: BVH %.1f MiB, triangle attributes %.1f MiB, env maps %.1f MiB, sampling distributions "
-                "%.1f MiB, measured BRDF tables %.1f MiB\n",
+                "%.1f MiB, measured BRDF tables %.1f MiB, RGL warps %.1f MiB\n",
                 mib((prepared.bvh.nodes.size() + prepared.bvh.tris.size()) * sizeof(glm::uvec4)),
                 mib(prepared.attrs.size() * sizeof(prepared.attrs[0])), mib(prepared.envTexels.size() * (prepared.envTexelsHalf ? 8 : 16)),
-                mib(prepared.dist.size() * sizeof(float)), mib(prepared.brdfTexels.size() / 3 * sizeof(glm::vec4)));
+                mib(prepared.dist.size() * sizeof(float)), mib(prepared.brdfTexels.size() / 3 * sizeof(glm::vec4)),
+                mib(prepared.rgl.size() * sizeof(float)));
     if (fitLobes) {
         render::SrbfFitSettings fit = args.fit;
         fit.cacheDir = args.cache;

@@ -479,7 +479,7 @@ struct RglMaterial {
     io::RglBsdf bsdf;
     std::vector<float> data;
     std::uint32_t base;
-    RglMaterial(const std::filesystem::path& file) : bsdf(file), data(5, 0.0f), base(render::appendRglWarps(bsdf, data)) {}
+    RglMaterial(const std::filesystem::path& file) : bsdf(file), data(5, 0.0f), base(render::appendRglWarps(bsdf, file, data)) {}
 };
 
 const RglMaterial& rglMaterial() {

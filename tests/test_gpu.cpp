@@ -257,7 +257,8 @@ TEST(Kernel, BindingsAreReadFromTheSpirv) {
     const VkDescriptorType texel = VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER, storage = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
     for (const auto& [binding, type] : render) {
         const bool texels = binding == kBindBvhNodes || binding == kBindBvhTris || binding == kBindEnvTexels ||
-                            binding == kBindDist || binding == kBindBrdfTexels || binding == kBindLobes;
+                            binding == kBindDist || binding == kBindBrdfTexels || binding == kBindLobes ||
+                            binding == kBindRgl;
         EXPECT_EQ(type, texels ? texel : storage) << "binding " << binding;
     }
     std::vector<std::uint32_t> cut(kSpv_test_texel, kSpv_test_texel + 40);

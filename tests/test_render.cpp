@@ -404,7 +404,7 @@ TEST_F(RenderTest, RglWarpsOnTheGpuMatchTheCpu) {
     test::writeText(file, test::tensorFile(test::ggxShapedLuminanceFields()));
     const io::RglBsdf bsdf(file);
     std::vector<float> data(3, 0.0f);  // the block after other data, as in a scene
-    const std::uint32_t base = render::appendRglWarps(bsdf, data);
+    const std::uint32_t base = render::appendRglWarps(bsdf, file, data);
     const std::uint32_t n = 8192;
     std::mt19937 rng(17);
     std::uniform_real_distribution<float> U(0.0f, 1.0f);
@@ -418,7 +418,8 @@ TEST_F(RenderTest, RglWarpsOnTheGpuMatchTheCpu) {
         in.emplace_back(hemisphere(), U(rng));
     }
     gpu::Context& ctx = test::gpuContext();
-    const gpu::Buffer rglBuf = gpu::Buffer::storage(ctx, std::span<const float>(data));
+    gpu::Buffer rglBuf(ctx, data.size() * sizeof(float), VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT, VK_FORMAT_R32_SFLOAT);
+    rglBuf.upload(std::span<const float>(data));
     const gpu::Buffer inBuf = gpu::Buffer::storage(ctx, std::span<const vec4>(in));
     const gpu::Buffer outBuf(ctx, 3 * n * sizeof(vec4), VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
     gpu::Kernel kernel(ctx, "test_rgl", std::span<const std::uint32_t>(kSpv_test_rgl, sizeof(kSpv_test_rgl) / 4), 8);
@@ -476,7 +477,7 @@ TEST_F(RenderTest, RglMaterialsRenderTheSameOnTheGpuAndTheCpu) {
     for (std::size_t t = 0; t < s.mesh.material.size(); ++t) s.mesh.material[t] = std::uint32_t(t % 2);
     const render::PreparedScene prepared = render::prepareScene(s);
     std::vector<float> one;
-    render::appendRglWarps(io::RglBsdf(file), one);
+    render::appendRglWarps(io::RglBsdf(file), file, one);
     ASSERT_EQ(prepared.materials.size(), 2u);
     EXPECT_EQ(prepared.materials[0].kind, kMaterialRgl);
     EXPECT_EQ(prepared.materials[1].rglOffset, prepared.materials[0].rglOffset);

@@ -127,7 +127,7 @@ const uint kBindDist = 7u;
 const uint kBindBrdfTexels = 8u;
 const uint kBindLobes = 9u;
 const uint kBindProgress = 10u;
-const uint kBindRgl = 11u;  // every RGL material's warps and tables (rgl_warp.glsl), a storage buffer
+const uint kBindRgl = 11u;  // every RGL material's warps and tables (rgl_warp.glsl)
 const uint kRenderBindings = 12u;
 
 struct RenderPush {

@@ -16,7 +16,8 @@
 //
 // The data of every RGL material lies in one float array (PreparedScene::rgl), a block per
 // material at `base` (MaterialGpu.rglOffset): kRglHeaderSize words, then the arrays. The header
-// words are uints (bit patterns), offsets counted in floats from the block's start:
+// words are counts and offsets held as float values (exact: a block is below kRglMaxBlock
+// floats; bit patterns could be flushed as denormals), offsets counted from the block's start:
 //   kRglPhiCount, kRglThetaCount   the parameter grid's sizes (phi_i: 1 or 2, theta_i: >= 1)
 //   kRglPhiAt, kRglThetaAt         where their values are
 //   kRglVndf, kRglLuminance        each warp: nx, ny, then where its data, marginal and
@@ -27,7 +28,7 @@
 //
 // The array is read through RGL_FETCH(i):
 //   C++:  the functions take a leading `const float* rgl` (RGL_PARAM);
-//   GLSL: the includer defines RGL_FETCH(i) before including (a storage buffer read).
+//   GLSL: the includer defines RGL_FETCH(i) before including (an R32F texel buffer read).
 // Directions are unit vectors in the local shading frame (z = normal), pointing away.
 #ifndef SRBF_RGL_WARP_GLSL
 #define SRBF_RGL_WARP_GLSL
@@ -41,7 +42,7 @@
 #define RGL_PARAM
 #define RGL_ARG
 #endif
-#define RGL_UINT(i) floatBitsToUint(RGL_FETCH(i))
+#define RGL_UINT(i) uint(RGL_FETCH(i))
 
 SRBF_BEGIN
 
@@ -59,6 +60,7 @@ const uint kRglRgb = 14u;
 const uint kRglNdf = 17u;
 const uint kRglSigma = 20u;
 const uint kRglHeaderSize = 23u;
+const uint kRglMaxBlock = 16777216u;  // 2^24: every integer below it is a float
 
 // One warp of a block, with absolute offsets.
 struct RglWarp {

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <span>
+#include <string>
 
 #include "lib/render_layout.glsl"
 #include "lib/rgl_warp.glsl"
@@ -35,10 +36,10 @@ std::uint32_t appendBrdfSamplingDistributions(const io::BrdfTable& table, std::v
     return std::uint32_t((out.size() - start) / kBrdfThetaOBins);
 }
 
-std::uint32_t appendRglWarps(const io::RglBsdf& bsdf, std::vector<float>& out) {
+std::uint32_t appendRglWarps(const io::RglBsdf& bsdf, const std::filesystem::path& file, std::vector<float>& out) {
     const std::size_t base = out.size();
     std::vector<float> block(kRglHeaderSize, 0.0f);
-    auto put = [&](std::uint32_t word, std::size_t value) { block[word] = glm::uintBitsToFloat(std::uint32_t(value)); };
+    auto put = [&](std::uint32_t word, std::size_t value) { block[word] = float(value); };
     auto append = [&](const std::vector<float>& v) {
         const std::size_t at = block.size();
         block.insert(block.end(), v.begin(), v.end());
@@ -61,6 +62,9 @@ std::uint32_t appendRglWarps(const io::RglBsdf& bsdf, std::vector<float>& out) {
             put(header + 4, append(warp->conditional()));
         }
     }
+    if (block.size() >= kRglMaxBlock)
+        throw io::BrdfError(file.string() + ": its warps and tables hold " + std::to_string(block.size()) +
+                            " floats, more than the renderer addresses per RGL material (" + std::to_string(kRglMaxBlock) + ")");
     out.insert(out.end(), block.begin(), block.end());
     return std::uint32_t(base);
 }

@@ -3,6 +3,7 @@
 // shaders/lib/render_layout.glsl): for each theta_o bin, rho * cos over the incident hemisphere;
 // and an RGL file's own warps and tables as the kernels read them (shaders/lib/rgl_warp.glsl).
 #include <cstdint>
+#include <filesystem>
 #include <vector>
 
 #include "io/brdf.h"
@@ -16,7 +17,8 @@ namespace srbf::render {
 std::uint32_t appendBrdfSamplingDistributions(const io::BrdfTable& table, std::vector<float>& out);
 
 // Appends the block of `bsdf`'s warps and tables (rgl_warp.glsl's layout) to `out`; returns its
-// offset (MaterialGpu.rglOffset).
-std::uint32_t appendRglWarps(const io::RglBsdf& bsdf, std::vector<float>& out);
+// offset (MaterialGpu.rglOffset). Throws io::BrdfError naming `file` for a block of kRglMaxBlock
+// floats or more.
+std::uint32_t appendRglWarps(const io::RglBsdf& bsdf, const std::filesystem::path& file, std::vector<float>& out);
 
 }  // namespace srbf::render

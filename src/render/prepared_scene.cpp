@@ -93,7 +93,8 @@ PreparedScene prepareScene(const scene::Scene& scene, std::vector<io::Image>* en
             g = same->second;
             g.albedo = m.albedo;
         } else if (m.type == scene::Material::Type::Measured) {
-            // RGL files are sampled through their own warps, the other formats through the table.
+            // RGL files are evaluated and sampled through their own warps (their table feeds the
+            // SRBF fit), the other formats through the table.
             const bool rgl = io::measuredExtension(m.file) == ".bsdf";
             std::optional<io::RglBsdf> rglBsdf;
             if (rgl) rglBsdf.emplace(m.file);
@@ -104,7 +105,7 @@ PreparedScene prepareScene(const scene::Scene& scene, std::vector<io::Image>* en
             const std::size_t sizeBefore = (rgl ? p.rgl : p.dist).size();
             if (rgl) {
                 g.kind = kMaterialRgl;
-                g.rglOffset = appendRglWarps(*rglBsdf, p.rgl);
+                g.rglOffset = appendRglWarps(*rglBsdf, m.file, p.rgl);
             } else {
                 g.kind = kMaterialMeasured;
                 g.distOffset = std::uint32_t(p.dist.size());
@@ -116,9 +117,9 @@ PreparedScene prepareScene(const scene::Scene& scene, std::vector<io::Image>* en
             g.firstTexel = base;
             g.brdfLookup = table.lookup;
             loaded.emplace_back(&m, g);
-            std::printf("material %s: %s, table %ux%ux%u (%s), sampling %s %s\n", m.name.c_str(),
+            std::printf("material %s: %s, table %ux%ux%u (%s), %s %s\n", m.name.c_str(),
                         m.file.string().c_str(), table.nThetaH, table.nThetaD, table.nPhiD,
-                        mebibytes(std::uint64_t(table.rgb.size() / 3) * 16).c_str(), rgl ? "warps" : "distributions",
+                        mebibytes(std::uint64_t(table.rgb.size() / 3) * 16).c_str(), rgl ? "RGL warps" : "sampling distributions",
                         mebibytes(std::uint64_t((rgl ? p.rgl : p.dist).size() - sizeBefore) * 4).c_str());
         }
         p.materials.push_back(g);

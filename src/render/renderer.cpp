@@ -195,12 +195,8 @@ Renderer::Renderer(gpu::Context& context, const PreparedScene& scene)
       dist_(texels(context, scene.dist, VK_FORMAT_R32_SFLOAT)),
       brdfTexels_(texels(context, rgbaTexels(scene.brdfTexels), VK_FORMAT_R32G32B32A32_SFLOAT)),
       lobes_(texels(context, scene.lobes, VK_FORMAT_R32G32B32A32_SFLOAT)),  // 2 texels per lobe
+      rgl_(texels(context, scene.rgl, VK_FORMAT_R32_SFLOAT)),
       kernels_(kKernelSlots) {
-    if (scene.rgl.size() * sizeof(float) > context.info().maxStorageBufferRange)
-        throw std::runtime_error("the scene's RGL sampling warps (" + std::to_string(scene.rgl.size() * sizeof(float) >> 20) +
-                                 " MiB) exceed this device's storage buffers (" +
-                                 std::to_string(context.info().maxStorageBufferRange >> 20) + " MiB)");
-    rgl_ = storage(context, scene.rgl);
     const std::uint64_t limit = context.info().maxTexelBufferElements;
     if (scene.dist.size() > limit)
         throw std::runtime_error("the scene's sampling distributions (" + std::to_string(scene.dist.size()) +
@@ -209,6 +205,9 @@ Renderer::Renderer(gpu::Context& context, const PreparedScene& scene)
         throw std::runtime_error("the scene's measured BRDF tables (" + std::to_string(scene.brdfTexels.size() / 3) +
                                  " cells, 1,458,000 per measured file) exceed this device's texel buffers (" +
                                  std::to_string(limit) + " elements)");
+    if (scene.rgl.size() > limit)
+        throw std::runtime_error("the scene's RGL warps and tables (" + std::to_string(scene.rgl.size()) +
+                                 " floats) exceed this device's texel buffers (" + std::to_string(limit) + " elements)");
     if (scene.bvh.tris.size() > limit || scene.bvh.nodes.size() > limit || scene.envTexels.size() > limit ||
         2 * scene.lobes.size() > limit)
         throw std::runtime_error("scene too large for this device's texel buffers (" + std::to_string(limit) +
