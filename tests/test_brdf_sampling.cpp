@@ -491,11 +491,11 @@ const RglMaterial& rglMaterial() {
     return m;
 }
 
-// rglSample and rglPdf at wo against the pdf for pdfWo, over the sphere (checkSphereSampler).
-SphereCheck checkRglSampler(const RglMaterial& m, vec3 wo, vec3 pdfWo, std::uint32_t seed) {
+// rglSample of m at wo against rglPdf of `pdfOf` at pdfWo, over the sphere (checkSphereSampler).
+SphereCheck checkRglSampler(const RglMaterial& m, vec3 wo, const RglMaterial& pdfOf, vec3 pdfWo, std::uint32_t seed) {
     std::mt19937 rng(seed);
     std::uniform_real_distribution<float> u(0.0f, 1.0f);
-    return checkSphereSampler([&](vec3 w) { return double(rglPdf(m.data.data(), m.base, pdfWo, w)); },
+    return checkSphereSampler([&](vec3 w) { return double(rglPdf(pdfOf.data.data(), pdfOf.base, pdfWo, w)); },
                               [&](vec3& w) {
                                   float pdf;
                                   w = rglSample(m.data.data(), m.base, wo, vec2(u(rng), u(rng)), pdf);
@@ -556,7 +556,7 @@ TEST(RglWarp, SamplesFollowThePdfWhichIntegratesToOne) {
     std::uint32_t seed = 31;
     for (auto [thetaO, phiO] : views) {
         const vec3 wo = dirFrom(std::cos(thetaO), phiO);
-        const SphereCheck c = checkRglSampler(m, wo, wo, seed++);
+        const SphereCheck c = checkRglSampler(m, wo, m, wo, seed++);
         const double failed = double(c.failed) / 400000;
         std::printf("RGL warp, theta_o %.2f: pdf integral %.5f + below the horizon %.5f, chi2 %.1f (dof %d) p = %.3g\n",
                     thetaO, c.integral, failed, c.chi2.stat, c.chi2.dof, c.chi2.p);
@@ -594,21 +594,12 @@ TEST(RglWarp, ChiSquareSeesASmallError) {
     // moves by about twice that) or of the model's uniform luminance, must reject (p < 1e-6).
     const RglMaterial& m = rglMaterial();
     const vec3 wo = dirFrom(std::cos(0.6), 1.0), tilted = dirFrom(std::cos(0.63), 1.0);
-    const SphereCheck c = checkRglSampler(m, wo, tilted, 41);
+    const SphereCheck c = checkRglSampler(m, wo, m, tilted, 41);
     std::printf("RGL warp, samples at theta_o 0.60 against the pdf at 0.63: p = %.3g\n", c.chi2.p);
     EXPECT_LT(c.chi2.p, 1e-6);
     const std::filesystem::path uniform = test::tmpDir() / "ggx_uniform_rgb.bsdf";
     test::writeText(uniform, test::tensorFile(test::ggxModelFields()));
-    const RglMaterial flat(uniform);
-    std::mt19937 rng(42);
-    std::uniform_real_distribution<float> u(0.0f, 1.0f);
-    const SphereCheck d = checkSphereSampler([&](vec3 w) { return double(rglPdf(flat.data.data(), flat.base, wo, w)); },
-                                             [&](vec3& w) {
-                                                 float pdf;
-                                                 w = rglSample(m.data.data(), m.base, wo, vec2(u(rng), u(rng)), pdf);
-                                                 return pdf > 0.0f;
-                                             },
-                                             false, 8, 400000);
+    const SphereCheck d = checkRglSampler(m, wo, RglMaterial(uniform), wo, 42);
     std::printf("RGL warp, shaped luminance samples against the uniform luminance pdf: p = %.3g\n", d.chi2.p);
     EXPECT_LT(d.chi2.p, 1e-6);
 }

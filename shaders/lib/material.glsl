@@ -10,13 +10,22 @@
 #include "sampling.glsl"
 #include "scene.glsl"
 
+// SRBF_RGL 0 compiles the RGL materials' branches out (lavapipe runs both sides of every branch
+// under a mask, so they would cost every material's evaluation and pdf); the renderer runs such
+// kernels on scenes without RGL materials. The CPU side always has them.
+#ifndef SRBF_RGL
+#define SRBF_RGL 1
+#endif
+
 SRBF_BEGIN
 
 // f_r(wi, wo) in 1/sr; 0 unless both are above the shading horizon.
 SRBF_FN vec3 materialEval(SCENE_PARAM MaterialGpu m, vec3 wi, vec3 wo) {
     if (wi.z <= 0.0f || wo.z <= 0.0f) return vec3(0.0f);
     if (m.kind == kMaterialLambert) return m.albedo * kInvPi;
+#if SRBF_RGL
     if (m.kind == kMaterialRgl) return rglEval(SCENE_RGL m.rglOffset, wo, wi);
+#endif
     BrdfTableDesc t;
     t.nThetaH = m.nThetaH;
     t.nThetaD = m.nThetaD;
@@ -58,7 +67,9 @@ SRBF_FN vec2 materialPdfParts(SCENE_PARAM MaterialGpu m, MaterialSampling ms, ve
     if (wi.z <= 0.0f) return vec2(0.0f);
     float pdfCos = pdfCosineHemisphere(wi.z);
     if (m.kind == kMaterialLambert) return vec2(pdfCos);
+#if SRBF_RGL
     if (m.kind == kMaterialRgl) return vec2(rglPdf(SCENE_RGL ms.offset, ms.wo, wi), pdfCos);
+#endif
     float sinThetaI = length(vec2(wi.x, wi.y));
     if (sinThetaI <= 0.0f) return vec2(0.0f, pdfCos);
     float thetaI = atan(sinThetaI, wi.z);
@@ -92,7 +103,9 @@ SRBF_FN vec3 materialSampleAt(SCENE_PARAM MaterialGpu m, MaterialSampling ms, ve
     if (u.y < m.cosineShare) return sampleCosineHemisphere(reuseAfterChoice(vec2(u.y, u.z), 0.0f, m.cosineShare));
     vec2 p = reuseAfterChoice(vec2(u.y, u.z), m.cosineShare, 1.0f);
     float pdfUv;
+#if SRBF_RGL
     if (m.kind == kMaterialRgl) return rglSample(SCENE_RGL ms.offset, ms.wo, p, pdfUv);
+#endif
     vec2 uv = distSample(SCENE_DIST ms.offset, kBrdfPhiBins, kBrdfThetaBins, p, pdfUv);
     float phi = kTwoPi * uv.x + ms.phiO;
     float theta = 0.5f * kPi * uv.y;

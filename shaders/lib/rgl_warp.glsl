@@ -151,6 +151,12 @@ SRBF_FN float rglLookup(RGL_PARAM RglSlices s, uint table, uint sliceSize, uint 
     return v;
 }
 
+// Entry `at` of a table (nx x ny nodes per slice) interpolated between the slices and between
+// its row and the next (weight ty on the next).
+SRBF_FN float rglRowLerp(RGL_PARAM RglSlices s, uint table, uint nx, uint ny, uint at, float ty) {
+    return (1.0f - ty) * rglLookup(RGL_ARG s, table, nx * ny, at) + ty * rglLookup(RGL_ARG s, table, nx * ny, at + nx);
+}
+
 // The bilinear value at p of a table of nx x ny nodes per slice, interpolated between the slices.
 SRBF_FN float rglBilinear(RGL_PARAM RglSlices s, uint table, uint nx, uint ny, vec2 p) {
     float x = rglUnitClamp(p.x) * float(nx - 1u);
@@ -159,10 +165,8 @@ SRBF_FN float rglBilinear(RGL_PARAM RglSlices s, uint table, uint nx, uint ny, v
     uint row = min(uint(y), ny - 2u);
     float tx = x - float(col);
     float ty = y - float(row);
-    uint size = nx * ny;
     uint at = row * nx + col;
-    return (1.0f - ty) * ((1.0f - tx) * rglLookup(RGL_ARG s, table, size, at) + tx * rglLookup(RGL_ARG s, table, size, at + 1u)) +
-           ty * ((1.0f - tx) * rglLookup(RGL_ARG s, table, size, at + nx) + tx * rglLookup(RGL_ARG s, table, size, at + nx + 1u));
+    return (1.0f - tx) * rglRowLerp(RGL_ARG s, table, nx, ny, at, ty) + tx * rglRowLerp(RGL_ARG s, table, nx, ny, at + 1u, ty);
 }
 
 // A table of the block that is not conditioned on wo (ndf, sigma) at p.
@@ -181,7 +185,6 @@ SRBF_FN float rglWarpEval(RGL_PARAM RglWarp w, RglSlices s, vec2 p) {
 
 // Warps the uniform point u to p on [0,1]^2; pdf: p's density (Warp2D::sample).
 SRBF_FN vec2 rglWarpSample(RGL_PARAM RglWarp w, RglSlices s, vec2 u, OUT(float) pdf) {
-    uint size = w.nx * w.ny;
     u = clamp(u, vec2(0.0f), vec2(0.99999994f));
     // The row, from the marginal cdf; then the position in it, where the row totals vary linearly.
     uint lo = 0u;
@@ -193,8 +196,8 @@ SRBF_FN vec2 rglWarpSample(RGL_PARAM RglWarp w, RglSlices s, vec2 u, OUT(float) 
     }
     uint row = min(lo, w.ny - 2u);
     uint rowAt = row * w.nx;
-    float r0 = rglLookup(RGL_ARG s, w.conditional, size, rowAt + w.nx - 1u);
-    float r1 = rglLookup(RGL_ARG s, w.conditional, size, rowAt + 2u * w.nx - 1u);
+    float r0 = rglLookup(RGL_ARG s, w.conditional, w.nx * w.ny, rowAt + w.nx - 1u);
+    float r1 = rglLookup(RGL_ARG s, w.conditional, w.nx * w.ny, rowAt + 2u * w.nx - 1u);
     float ty = rglSolveLinear(r0, r1, u.y - rglLookup(RGL_ARG s, w.marginal, w.ny, row));
     // The column, from the conditional cdf interpolated at that position.
     float target = u.x * ((1.0f - ty) * r0 + ty * r1);
@@ -202,26 +205,19 @@ SRBF_FN vec2 rglWarpSample(RGL_PARAM RglWarp w, RglSlices s, vec2 u, OUT(float) 
     hi = w.nx - 1u;
     while (hi - lo > 1u) {
         uint mid = (lo + hi) / 2u;
-        float c = (1.0f - ty) * rglLookup(RGL_ARG s, w.conditional, size, rowAt + mid) +
-                  ty * rglLookup(RGL_ARG s, w.conditional, size, rowAt + w.nx + mid);
-        if (c < target) lo = mid;
+        if (rglRowLerp(RGL_ARG s, w.conditional, w.nx, w.ny, rowAt + mid, ty) < target) lo = mid;
         else hi = mid;
     }
-    uint col = min(lo, w.nx - 2u);
-    uint at = rowAt + col;
-    float cdf = (1.0f - ty) * rglLookup(RGL_ARG s, w.conditional, size, at) +
-                ty * rglLookup(RGL_ARG s, w.conditional, size, at + w.nx);
-    float c0 = (1.0f - ty) * rglLookup(RGL_ARG s, w.data, size, at) + ty * rglLookup(RGL_ARG s, w.data, size, at + w.nx);
-    float c1 = (1.0f - ty) * rglLookup(RGL_ARG s, w.data, size, at + 1u) +
-               ty * rglLookup(RGL_ARG s, w.data, size, at + w.nx + 1u);
-    float tx = rglSolveLinear(c0, c1, target - cdf);
+    uint at = rowAt + min(lo, w.nx - 2u);
+    float c0 = rglRowLerp(RGL_ARG s, w.data, w.nx, w.ny, at, ty);
+    float c1 = rglRowLerp(RGL_ARG s, w.data, w.nx, w.ny, at + 1u, ty);
+    float tx = rglSolveLinear(c0, c1, target - rglRowLerp(RGL_ARG s, w.conditional, w.nx, w.ny, at, ty));
     pdf = ((1.0f - tx) * c0 + tx * c1) * float(w.nx - 1u) * float(w.ny - 1u);
-    return vec2((float(col) + tx) / float(w.nx - 1u), (float(row) + ty) / float(w.ny - 1u));
+    return vec2((float(at - rowAt) + tx) / float(w.nx - 1u), (float(row) + ty) / float(w.ny - 1u));
 }
 
 // The uniform point that rglWarpSample maps to p; pdf: p's density (Warp2D::invert).
 SRBF_FN vec2 rglWarpInvert(RGL_PARAM RglWarp w, RglSlices s, vec2 p, OUT(float) pdf) {
-    uint size = w.nx * w.ny;
     float x = rglUnitClamp(p.x) * float(w.nx - 1u);
     float y = rglUnitClamp(p.y) * float(w.ny - 1u);
     uint col = min(uint(x), w.nx - 2u);
@@ -230,14 +226,12 @@ SRBF_FN vec2 rglWarpInvert(RGL_PARAM RglWarp w, RglSlices s, vec2 p, OUT(float) 
     float ty = y - float(row);
     uint rowAt = row * w.nx;
     uint at = rowAt + col;
-    float c0 = (1.0f - ty) * rglLookup(RGL_ARG s, w.data, size, at) + ty * rglLookup(RGL_ARG s, w.data, size, at + w.nx);
-    float c1 = (1.0f - ty) * rglLookup(RGL_ARG s, w.data, size, at + 1u) +
-               ty * rglLookup(RGL_ARG s, w.data, size, at + w.nx + 1u);
-    float r0 = rglLookup(RGL_ARG s, w.conditional, size, rowAt + w.nx - 1u);
-    float r1 = rglLookup(RGL_ARG s, w.conditional, size, rowAt + 2u * w.nx - 1u);
+    float c0 = rglRowLerp(RGL_ARG s, w.data, w.nx, w.ny, at, ty);
+    float c1 = rglRowLerp(RGL_ARG s, w.data, w.nx, w.ny, at + 1u, ty);
+    float r0 = rglLookup(RGL_ARG s, w.conditional, w.nx * w.ny, rowAt + w.nx - 1u);
+    float r1 = rglLookup(RGL_ARG s, w.conditional, w.nx * w.ny, rowAt + 2u * w.nx - 1u);
     float rowTotal = (1.0f - ty) * r0 + ty * r1;
-    float ux = tx * (c0 + 0.5f * tx * (c1 - c0)) + (1.0f - ty) * rglLookup(RGL_ARG s, w.conditional, size, at) +
-               ty * rglLookup(RGL_ARG s, w.conditional, size, at + w.nx);
+    float ux = tx * (c0 + 0.5f * tx * (c1 - c0)) + rglRowLerp(RGL_ARG s, w.conditional, w.nx, w.ny, at, ty);
     ux = rowTotal > 0.0f ? ux / rowTotal : 0.0f;
     float uy = ty * (r0 + 0.5f * ty * (r1 - r0)) + rglLookup(RGL_ARG s, w.marginal, w.ny, row);
     pdf = ((1.0f - tx) * c0 + tx * c1) * float(w.nx - 1u) * float(w.ny - 1u);

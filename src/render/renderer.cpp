@@ -18,6 +18,14 @@
 #include "spv/render_mis.spv.h"
 #include "spv/render_ris.spv.h"
 #include "spv/render_srbf.spv.h"
+#include "spv/render_norgl.spv.h"
+#include "spv/render_brdf_norgl.spv.h"
+#include "spv/render_brdf_srbf_norgl.spv.h"
+#include "spv/render_cosine_norgl.spv.h"
+#include "spv/render_env_norgl.spv.h"
+#include "spv/render_mis_norgl.spv.h"
+#include "spv/render_ris_norgl.spv.h"
+#include "spv/render_srbf_norgl.spv.h"
 
 namespace srbf::render {
 
@@ -59,12 +67,16 @@ gpu::Buffer storage(gpu::Context& ctx, const std::vector<T>& items) {
 // for it (lavapipe runs both sides of every branch); render_srbf.comp holds srbf's products
 // technique. The method is a #define in each file rather than a specialization constant of one:
 // lavapipe ran the specialized pipelines slower (README, Layout).
+// A kernel, and its variant without the RGL materials' code (for scenes that have none).
 struct KernelSource {
     const char* name;
     std::span<const std::uint32_t> spirv;
+    std::span<const std::uint32_t> spirvNoRgl;
 };
-#define SRBF_KERNEL(name) KernelSource{#name, {kSpv_##name, sizeof(kSpv_##name) / sizeof(std::uint32_t)}}
-#define SRBF_NO_KERNEL KernelSource{nullptr, {}}
+#define SRBF_KERNEL(name)                                                     \
+    KernelSource{#name, {kSpv_##name, sizeof(kSpv_##name) / sizeof(std::uint32_t)}, \
+                 {kSpv_##name##_norgl, sizeof(kSpv_##name##_norgl) / sizeof(std::uint32_t)}}
+#define SRBF_NO_KERNEL KernelSource{nullptr, {}, {}}
 
 // Every method, in one place: its command-line name, its kMethod id, the kernel that runs it
 // alone (none for those makeRenderPush runs as another method: the oracle and srbf's ris
@@ -236,7 +248,10 @@ gpu::Buffer Renderer::createAccumulation() const {
 gpu::Kernel& Renderer::kernel(std::size_t slot) {
     if (!kernels_[slot]) {
         const KernelSource& k = kernelSource(slot);
-        kernels_[slot] = std::make_unique<gpu::Kernel>(context_, k.name, k.spirv, std::uint32_t(sizeof(RenderPush)));
+        const bool rgl = std::any_of(scene_.materials.begin(), scene_.materials.end(),
+                                     [](const MaterialGpu& m) { return m.kind == kMaterialRgl; });
+        kernels_[slot] = std::make_unique<gpu::Kernel>(context_, k.name, rgl ? k.spirv : k.spirvNoRgl,
+                                                       std::uint32_t(sizeof(RenderPush)));
     }
     return *kernels_[slot];
 }
