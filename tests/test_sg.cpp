@@ -1078,3 +1078,58 @@ TEST(Sobol, ScramblesAreUniformAndUncorrelatedAcrossPixels) {
 }
 
 }  // namespace
+
+// The streaming choice of ris.glsl with the two picks' uniforms of risPickUniforms, over a
+// grid of 2^16 first uniforms: each pick on its own takes each candidate in proportion to its
+// weight (exactly, up to the grid), and for 200 random cases of 4 candidates (weights, and
+// contributions with random occlusion) the mean of the two picks' estimates has less variance,
+// on average over the cases, than two independent picks (0.8x in this set; 2x if both picks
+// used the same uniform).
+TEST(Resampling, ShiftedPicksKeepTheMarginalsAndLowerTheVariance) {
+    const int n = 1 << 16;
+    auto choose = [](const std::vector<double>& w, float u) {
+        float weightSum = 0.0f;
+        int k = -1;
+        for (std::size_t c = 0; c < w.size(); ++c) {
+            weightSum += float(w[c]);
+            if (srbf::risKeep(float(w[c]) / weightSum, u)) k = int(c);
+        }
+        return k;
+    };
+    std::mt19937 rng(11);
+    std::uniform_real_distribution<double> uni(0.0, 1.0);
+    double ratioSum = 0.0;
+    const int cases = 200;
+    for (int t = 0; t < cases; ++t) {
+        std::vector<double> w(4), x(4);
+        double sum = 0.0;
+        for (double& v : w) sum += (v = std::pow(-std::log(1.0 - uni(rng)), 2.0) + 1e-3);
+        double mean = 0.0, second = 0.0;
+        for (std::size_t c = 0; c < 4; ++c) {
+            x[c] = uni(rng) < 0.6 ? (0.5 + uni(rng)) * sum : 0.0;  // the pick's estimate h W / w
+            mean += w[c] / sum * x[c];
+            second += w[c] / sum * x[c] * x[c];
+        }
+        std::vector<int> first(4, 0), other(4, 0);
+        double pairVariance = 0.0;
+        for (int i = 0; i < n; ++i) {
+            const vec2 u = srbf::risPickUniforms((float(i) + 0.5f) / float(n));
+            const int k1 = choose(w, u.x), k2 = choose(w, u.y);
+            ASSERT_GE(k1, 0);
+            ASSERT_GE(k2, 0);
+            ++first[std::size_t(k1)];
+            ++other[std::size_t(k2)];
+            const double e = 0.5 * (x[std::size_t(k1)] + x[std::size_t(k2)]) - mean;
+            pairVariance += e * e / n;
+        }
+        for (std::size_t c = 0; c < 4; ++c) {
+            ASSERT_NEAR(double(first[c]) / n, w[c] / sum, 1e-4) << "case " << t << ", first pick, candidate " << c;
+            ASSERT_NEAR(double(other[c]) / n, w[c] / sum, 1e-4) << "case " << t << ", second pick, candidate " << c;
+        }
+        const double independent = 0.5 * (second - mean * mean);
+        ratioSum += independent > 0.0 ? pairVariance / independent : 1.0;
+    }
+    std::printf("[measured] variance of two shifted picks / two independent picks: %.3f (mean of %d cases)\n",
+                ratioSum / cases, cases);
+    EXPECT_LT(ratioSum / cases, 0.9);
+}

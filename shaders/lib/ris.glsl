@@ -5,6 +5,7 @@
 #include "env.glsl"
 #include "brdf_technique.glsl"
 #include "rng.glsl"
+#include "sampling.glsl"
 #include "scene.glsl"
 #include "sg.glsl"
 
@@ -31,7 +32,7 @@ SRBF_FN RisShading risShading(SCENE_PARAM SurfacePoint s, MaterialGpu m, vec3 wo
     return r;
 }
 
-// The reservoir of kMethodRis: two candidates kept independently (with replacement), their
+// The reservoir of kMethodRis: two candidates kept by systematic resampling, their
 // target values, and the sum of the candidates' resampling weights target / (sum over
 // techniques of count x pdf).
 struct RisReservoir {
@@ -42,19 +43,8 @@ struct RisReservoir {
     vec3 value2;
     float target2;
     float weightSum;
-    vec2 u;  // the uniforms of the two picks, rescaled after every candidate (risKeep)
+    vec2 u;  // the uniforms of the two picks (risPickUniforms), rescaled after every candidate (risKeep)
 };
-
-// Keeps a candidate of probability p = w / weightSum with the uniform u, and rescales u to a
-// fresh uniform given the outcome: one uniform drives the whole streaming choice, which is then
-// the inverse CDF of the weights (last candidate first), so a stratified u gives a stratified
-// choice, where a fresh uniform per candidate would not.
-SRBF_FN bool risKeep(float p, INOUT(float) u) {
-    bool keep = u < p;
-    u = keep ? u / p : (u - p) / (1.0f - p);
-    u = min(u, 0.99999994f);
-    return keep;
-}
 
 // Offers candidate direction wi (world), with the env radiance L and the env pdfs there (full,
 // compensated), to the reservoir. `counts` are the numbers of candidates from
@@ -116,8 +106,8 @@ SRBF_FN vec3 risContribution(SCENE_PARAM RisShading r, vec3 wi, vec3 value, floa
 }
 
 // One kMethodRis sample: `candidates` (even) directions, alternately from env and BRDF
-// sampling, `picks` (1 or 2) of them kept independently in proportion to their resampling
-// weights, one shadow ray each. Returns the mean over the picks of f cos L V / target x
+// sampling, `picks` (1 or 2) of them kept in proportion to their resampling weights (two by
+// systematic resampling, risPickUniforms), one shadow ray each. Returns the mean over the picks of f cos L V / target x
 // weightSum (0 if no candidate has a positive target): unbiased for any target positive
 // wherever f cos L is. A BRDF evaluation per pick (the true target evaluates one per candidate
 // instead). A second pick shares the candidates' cost and halves the choice's own variance,
@@ -128,7 +118,7 @@ SRBF_FN vec3 risSample(SCENE_PARAM RisShading r, uint envCount, uint candidates,
     res.value = res.value2 = vec3(0.0f);
     res.target = res.target2 = 0.0f;
     res.weightSum = 0.0f;
-    res.u = sample2D(stream, kDimRisPicks);
+    res.u = risPickUniforms(sample2D(stream, kDimRisPicks).x);
     uint halfK = candidates / 2u;
     uint compensated = min(r.envCompensated, halfK);
     vec3 counts = vec3(float(halfK - compensated), float(compensated), float(halfK));
@@ -146,7 +136,8 @@ SRBF_FN vec3 risSample(SCENE_PARAM RisShading r, uint envCount, uint candidates,
     }
     if (!(res.weightSum > 0.0f)) return vec3(0.0f);
     vec3 result = risContribution(SCENE_ARG r, res.wi, res.value, res.target, res.weightSum);
-    if (picks < 2u) return result;
+    // The same candidate picked twice (its direction decides its contribution) needs no second ray.
+    if (picks < 2u || (all(equal(res.wi2, res.wi)) && res.target2 == res.target)) return result;
     return 0.5f * (result + risContribution(SCENE_ARG r, res.wi2, res.value2, res.target2, res.weightSum));
 }
 

@@ -35,6 +35,23 @@ SRBF_FN vec2 reuseAfterChoice(vec2 u, float lo, float hi) {
     return vec2(min((u.x - lo) / (hi - lo), 0.99999994f), u.y);
 }
 
+// Streaming resampling (ris.glsl): keeps a candidate of probability p = w / weightSum with the
+// uniform u, and rescales u to a fresh uniform given the outcome: one uniform drives the whole
+// streaming choice, each candidate owning intervals of it of total length w / sum, so a
+// stratified u gives a stratified choice, where a fresh uniform per candidate would not.
+SRBF_FN bool risKeep(float p, INOUT(float) u) {
+    bool keep = u < p;
+    u = keep ? u / p : (u - p) / (1.0f - p);
+    u = min(u, 0.99999994f);
+    return keep;
+}
+
+// The uniforms of two picks from one uniform u: the second is the first shifted by one half
+// (systematic sampling of the choice's uniform in two strata). Each pick on its own is chosen
+// in proportion to the weights, so their mean stays unbiased, and the two are negatively
+// correlated where independent picks are not.
+SRBF_FN vec2 risPickUniforms(float u) { return vec2(u, min(fract(u + 0.5f), 0.99999994f)); }
+
 // pdf per steradian of sampleCosineHemisphere, given the cosine with +z.
 SRBF_FN float pdfCosineHemisphere(float cosTheta) {
     return cosTheta > 0.0f ? cosTheta * kInvPi : 0.0f;
