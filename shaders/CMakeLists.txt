@@ -2,6 +2,7 @@ srbf_add_shaders(srbf_kernels
   test_sg.comp
   test_texel.comp
   trace_rays.comp
+  trace_rays_wide.comp
   render.comp
   render_srbf.comp
   render_cosine.comp

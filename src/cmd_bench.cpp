@@ -1,6 +1,7 @@
 // `srbf bench ...`: benchmarks that print figures (no pass/fail). `bench rays` traces the same
-// primary and shadow rays with the GPU kernel (shaders/trace_rays.comp) and with Embree on
-// all cores, in one run, and prints Mrays/s of each and their ratio.
+// primary and shadow rays with the GPU kernels of both BVH layouts (shaders/trace_rays.comp,
+// binary; trace_rays_wide.comp, 4-wide) and with Embree on all cores, in one run, and prints
+// Mrays/s of each and their ratio.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -28,6 +29,7 @@
 #include "scene/geometry.h"
 #include "scene/mesh_file.h"
 #include "spv/trace_rays.spv.h"
+#include "spv/trace_rays_wide.spv.h"
 
 #ifndef SRBF_SOURCE_DIR
 #define SRBF_SOURCE_DIR "."
@@ -124,7 +126,28 @@ std::vector<Ray> shadowRays(const scene::Mesh& mesh, const std::vector<Ray>& pri
 struct GpuVariant {
     std::string name;
     std::vector<std::uint32_t> spirv;
+    bool wide = false;  // traverses the 4-wide layout (else the binary one)
 };
+
+// `copies` x `copies` copies of the mesh side by side on a grid in the xz plane, a tenth of
+// its extent apart: a large mesh made cheaply from a small one.
+scene::Mesh gridOfCopies(const scene::Mesh& mesh, int copies) {
+    vec3 lo(std::numeric_limits<float>::infinity()), hi(-std::numeric_limits<float>::infinity());
+    for (const vec3& p : mesh.positions) {
+        lo = min(lo, p);
+        hi = max(hi, p);
+    }
+    const vec3 pitch = 1.1f * (hi - lo);
+    scene::Mesh out;
+    for (int i = 0; i < copies; ++i)
+        for (int k = 0; k < copies; ++k) {
+            const std::uint32_t base = std::uint32_t(out.positions.size());
+            const vec3 shift(float(i) * pitch.x, 0.0f, float(k) * pitch.z);
+            for (const vec3& p : mesh.positions) out.positions.push_back(p + shift);
+            for (const uvec3& t : mesh.triangles) out.triangles.push_back(t + uvec3(base));
+        }
+    return out;
+}
 
 std::vector<std::uint32_t> readSpirv(const std::string& path) {
     std::ifstream in(path, std::ios::binary);
@@ -149,6 +172,8 @@ struct Args {
     std::vector<std::string> spirv;
     std::string statistic = "median";
     accel::BvhBuildOptions bvh;
+    int grid = 4;  // also a grid of grid x grid copies of the first mesh (0: none)
+    std::vector<std::string> spirvWide;
 };
 
 void runBenchRays(const Args& args) {
@@ -161,8 +186,12 @@ void runBenchRays(const Args& args) {
 
     gpu::Context ctx(gpu::ContextOptions{.validation = false, .device = args.device});
     std::vector<GpuVariant> variants;
-    variants.push_back({"trace_rays", std::vector<std::uint32_t>(std::begin(kSpv_trace_rays), std::end(kSpv_trace_rays))});
+    variants.push_back({"binary", std::vector<std::uint32_t>(std::begin(kSpv_trace_rays), std::end(kSpv_trace_rays))});
+    variants.push_back(
+        {"wide", std::vector<std::uint32_t>(std::begin(kSpv_trace_rays_wide), std::end(kSpv_trace_rays_wide)), true});
     for (const std::string& f : args.spirv) variants.push_back({std::filesystem::path(f).filename().string(), readSpirv(f)});
+    for (const std::string& f : args.spirvWide)
+        variants.push_back({std::filesystem::path(f).filename().string(), readSpirv(f), true});
     std::vector<std::unique_ptr<gpu::Kernel>> kernels;
     for (const GpuVariant& v : variants)
         kernels.push_back(std::make_unique<gpu::Kernel>(ctx, v.name, v.spirv, 8));
@@ -171,7 +200,7 @@ void runBenchRays(const Args& args) {
                 std::thread::hardware_concurrency(), threads, ctx.info().name.c_str(), ctx.info().driver.c_str());
     std::printf("Embree %s via %s; GPU: %s, %s of %d repetitions (after a warm-up) interleaved with Embree's\n",
                 bench::EmbreeTracer::version().c_str(), bench::embreeApiName(api),
-                variants.size() == 1 ? "trace_rays.comp" : "trace_rays.comp and --spirv variants",
+                "binary (trace_rays.comp), wide (trace_rays_wide.comp) and --spirv variants",
                 args.statistic.c_str(), args.repeat);
     std::printf("BVH builder: traversal cost %g, min leaf %u\n", args.bvh.traversalCost, args.bvh.minLeaf);
     std::printf("load average at start: %s\n\n", bench::loadAverage().c_str());
@@ -187,6 +216,11 @@ void runBenchRays(const Args& args) {
         return args.statistic == "min" ? *std::min_element(v.begin(), v.end()) : median(v);
     };
 
+    struct NamedMesh {
+        std::string name;
+        scene::Mesh mesh;
+    };
+    std::vector<NamedMesh> loaded;
     for (const std::string& meshPath : meshes) {
         scene::ObjectGeometry geo;
         scene::MeshStats gstats;
@@ -199,20 +233,33 @@ void runBenchRays(const Args& args) {
         const scene::FinishStats fs = scene::finishObject(mesh, geo, 0);
         if (mesh.triangles.empty()) throw std::runtime_error(meshPath + ": no triangles");
         const std::string name = std::filesystem::path(meshPath).filename().string();
+        std::printf("%s: %zu triangles (%zu degenerate dropped)\n", name.c_str(), mesh.triangles.size(), fs.degenerate);
+        loaded.push_back({name, std::move(mesh)});
+    }
+    if (args.grid > 0)
+        loaded.push_back({loaded.front().name + "x" + std::to_string(args.grid * args.grid),
+                          gridOfCopies(loaded.front().mesh, args.grid)});
 
+    for (const NamedMesh& named : loaded) {
+        const std::string& name = named.name;
+        const scene::Mesh& mesh = named.mesh;
         const accel::Bvh bvh = accel::buildBvh(mesh.positions, mesh.triangles, args.bvh);
+        const accel::WideBvh wide = accel::buildWideBvh(mesh.positions, mesh.triangles, args.bvh);
         const bench::EmbreeTracer embree(mesh.positions, mesh.triangles);
-        std::printf("%s: %zu triangles (%zu degenerate dropped); BVH %u nodes, %u leaves, depth %u, SAH cost %.1f, "
-                    "built in %.0f ms; Embree built in %.0f ms\n",
-                    name.c_str(), mesh.triangles.size(), fs.degenerate, bvh.stats.nodes, bvh.stats.leaves,
-                    bvh.stats.maxDepth, bvh.stats.sahCost, bvh.stats.buildMs, embree.buildMs());
+        std::printf("%s: %zu triangles; binary BVH %u nodes, %u leaves, depth %u, SAH cost %.1f, built in %.0f ms; "
+                    "wide BVH %u nodes, stack %u, SAH cost %.1f, built in %.0f ms; Embree built in %.0f ms\n",
+                    name.c_str(), mesh.triangles.size(), bvh.stats.nodes, bvh.stats.leaves, bvh.stats.maxDepth,
+                    bvh.stats.sahCost, bvh.stats.buildMs, wide.stats.nodes, wide.stats.stackDepth, wide.stats.sahCost,
+                    wide.stats.buildMs, embree.buildMs());
 
-        gpu::Buffer nodes(ctx, bvh.nodes.size() * 16, VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT,
-                          VK_FORMAT_R32G32B32A32_UINT);
-        nodes.upload(std::span<const uvec4>(bvh.nodes));
-        gpu::Buffer tris(ctx, bvh.tris.size() * 16, VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT,
-                         VK_FORMAT_R32G32B32A32_UINT);
-        tris.upload(std::span<const uvec4>(bvh.tris));
+        auto texels = [&](const std::vector<uvec4>& data) {
+            gpu::Buffer b(ctx, data.size() * 16, VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT, VK_FORMAT_R32G32B32A32_UINT);
+            b.upload(std::span<const uvec4>(data));
+            return b;
+        };
+        gpu::Buffer nodes = texels(bvh.nodes);
+        gpu::Buffer tris = texels(bvh.tris);
+        gpu::Buffer units = texels(wide.units);
 
         const std::vector<Ray> primary = primaryRays(mesh, args.width, args.height);
         std::vector<Hit> primaryHits;  // from the first GPU kernel: the shadow rays start there
@@ -233,8 +280,12 @@ void runBenchRays(const Args& args) {
             std::vector<std::vector<double>> gMs(kernels.size()), wMs(kernels.size()), cMs(kernels.size());
             std::vector<std::uint32_t> groups;
             for (const GpuVariant& v : variants) groups.push_back(gpu::groupsFor(rays.size(), localSizeX(v.spirv)));
-            for (std::size_t k = 0; k < kernels.size(); ++k)  // warm-up: lavapipe compiles at the first dispatch
-                kernels[k]->run({&nodes, &tris, &rayBuf, &hitBuf}, groups[k], 1, 1, &push, sizeof(push));
+            auto runKernel = [&](std::size_t k) {
+                const bool w = variants[k].wide;
+                return kernels[k]->run({w ? &units : &nodes, w ? &units : &tris, &rayBuf, &hitBuf}, groups[k], 1, 1,
+                                       &push, sizeof(push));
+            };
+            for (std::size_t k = 0; k < kernels.size(); ++k) runKernel(k);  // warm-up: lavapipe compiles at the first dispatch
             embree.trace(rays, anyHit, api, threads, ePrim, eT);  // warm-up (page faults, caches)
             for (int r = 0; r < args.repeat; ++r) {
                 double cpu = 0.0;
@@ -243,8 +294,7 @@ void runBenchRays(const Args& args) {
                 for (std::size_t k = 0; k < kernels.size(); ++k) {
                     const auto t0 = std::chrono::steady_clock::now();
                     const double c0 = bench::processCpuMs();
-                    gMs[k].push_back(
-                        kernels[k]->run({&nodes, &tris, &rayBuf, &hitBuf}, groups[k], 1, 1, &push, sizeof(push)));
+                    gMs[k].push_back(runKernel(k));
                     wMs[k].push_back(
                         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
                     cMs[k].push_back(bench::processCpuMs() - c0);
@@ -255,7 +305,7 @@ void runBenchRays(const Args& args) {
             for (std::uint32_t p : ePrim) hitsEmbree += p != kNoHit;
             for (std::size_t k = 0; k < kernels.size(); ++k) {
                 // Each variant's own hits (its last repetition).
-                kernels[k]->run({&nodes, &tris, &rayBuf, &hitBuf}, groups[k], 1, 1, &push, sizeof(push));
+                runKernel(k);
                 const std::vector<vec4> raw = hitBuf.download<vec4>(rays.size());
                 Row row{name, anyHit ? "shadow" : "primary", variants[k].name, mesh.triangles.size(), rays.size()};
                 row.embree = double(rays.size()) / (eMed * 1e3);
@@ -283,22 +333,26 @@ void runBenchRays(const Args& args) {
         }
     }
 
-    std::printf("\n%-16s %-7s %-14s %9s %7s | %-29s | %-21s | %-34s\n", "", "", "", "", "",
+    std::printf("\n%-16s %-7s %-14s %9s %7s | %-29s | %-29s | %-34s\n", "", "", "", "", "",
                 "Mrays/s (wall clock)", "Mrays per CPU-second", "hits");
-    std::printf("%-16s %-7s %-14s %9s %7s | %7s %7s %7s %5s | %7s %7s %5s | %7s %7s %8s %9s\n", "mesh", "rays",
+    std::printf("%-16s %-7s %-14s %9s %7s | %7s %7s %7s %5s | %7s %7s %5s %7s | %7s %7s %8s %9s\n", "mesh", "rays",
                 "GPU kernel", "triangles", "count", "Embree", "GPU ts", "GPU", "ratio", "Embree", "GPU", "ratio",
-                "Embree", "GPU", "hit/miss", "other");
-    for (const Row& r : rows)
-        std::printf("%-16s %-7s %-14s %9zu %7zu | %7.2f %7.2f %7.2f %5.3f | %7.2f %7.2f %5.3f | %7zu %7zu %8zu %9s\n",
+                "/binary", "Embree", "GPU", "hit/miss", "other");
+    for (const Row& r : rows) {
+        double binary = 0.0;  // the binary kernel's rate on the same rays
+        for (const Row& b : rows)
+            if (b.mesh == r.mesh && b.kind == r.kind && b.variant == "binary") binary = b.gpuCpu;
+        std::printf("%-16s %-7s %-14s %9zu %7zu | %7.2f %7.2f %7.2f %5.3f | %7.2f %7.2f %5.3f %7.3f | %7zu %7zu %8zu %9s\n",
                     r.mesh.c_str(), r.kind.c_str(), r.variant.c_str(), r.tris, r.rays, r.embree, r.gpuTime, r.gpuWall,
-                    r.gpuTime / r.embree, r.embreeCpu, r.gpuCpu, r.gpuCpu / r.embreeCpu, r.hitsEmbree, r.hitsGpu,
-                    r.disagree,
+                    r.gpuTime / r.embree, r.embreeCpu, r.gpuCpu, r.gpuCpu / r.embreeCpu, r.gpuCpu / binary,
+                    r.hitsEmbree, r.hitsGpu, r.disagree,
                     r.kind == "shadow" ? "-"
                                        : (std::to_string(r.otherPrim) + "/" + std::to_string(r.otherPrimFarther)).c_str());
+    }
     std::printf("\nMrays/s: Embree's from wall time on %u threads; the GPU's from timestamps (GPU ts) and from wall "
                 "time around each dispatch (submit + wait); ratio = GPU ts / Embree. Mrays per CPU-second: rays over the "
                 "process's CPU time (all threads) while tracing, which load from other processes inflates less than "
-                "wall time.\nhit/miss: rays one side hits and the other misses; other triangle: both hit, "
+                "wall time; /binary: the kernel's Mrays per CPU-second over the binary layout's.\nhit/miss: rays one side hits and the other misses; other triangle: both hit, "
                 "different triangles (ties at shared edges or coincident triangles) / of which at distances more than 1e-4 apart.\nload average at end: %s\n",
                 threads, bench::loadAverage().c_str());
 }
@@ -335,6 +389,11 @@ void addBench(CLI::App& app) {
     cmd->add_option("--device", args->device, "Vulkan device: index or name substring (see `srbf info`)");
     cmd->add_option("--spirv", args->spirv,
                     "Also time these trace_rays SPIR-V builds (same bindings and push constants)");
+    cmd->add_option("--spirv-wide", args->spirvWide, "Also time these trace_rays_wide SPIR-V builds");
+    cmd->add_option("--grid", args->grid,
+                    "Also trace a grid of N x N copies of the first mesh (a large mesh; 0: none)")
+        ->capture_default_str()
+        ->check(CLI::Range(0, 16));
     cmd->add_option("--bvh-traversal-cost", args->bvh.traversalCost, "BVH builder: SAH cost of a traversal step")
         ->capture_default_str();
     cmd->add_option("--bvh-min-leaf", args->bvh.minLeaf, "BVH builder: triangle ranges up to this size become leaves")

@@ -1,9 +1,11 @@
-// Traversal: the CPU reference against brute force, the GPU kernel against the CPU reference,
-// watertightness on a closed mesh and robust secondary-ray origins.
+// Traversal of both BVH layouts (binary and 4-wide; each test runs on each): the CPU reference
+// against brute force, the GPU kernel against the CPU reference, watertightness on a closed
+// mesh and robust secondary-ray origins; the wide layout's boxes against its triangles.
 #include <gtest/gtest.h>
 
 #include "gpu_test_util.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <random>
@@ -15,6 +17,7 @@
 #include "lib/bvh.glsl"
 #include "mesh_util.h"
 #include "spv/trace_rays.spv.h"
+#include "spv/trace_rays_wide.spv.h"
 
 using namespace srbf;
 using srbf::test::TestMesh;
@@ -53,20 +56,43 @@ std::vector<Ray> randomRays(int count, unsigned seed, float extent) {
     return rays;
 }
 
-// Runs the GPU kernel: returns (t, prim) per ray.
-std::vector<Hit> traceGpu(const accel::Bvh& bvh, const std::vector<Ray>& rays, bool anyHit) {
+// One layout's BVH over a mesh, traced by its CPU reference.
+struct Accel {
+    bool wide;
+    accel::Bvh binary;
+    accel::WideBvh wideBvh;
+
+    Accel(bool wideLayout, std::span<const vec3> positions, std::span<const uvec3> triangles) : wide(wideLayout) {
+        if (wide)
+            wideBvh = accel::buildWideBvh(positions, triangles);
+        else
+            binary = accel::buildBvh(positions, triangles);
+    }
+    const accel::BvhStats& stats() const { return wide ? wideBvh.stats : binary.stats; }
+    Hit trace(const Ray& r, bool anyHit) const {
+        return wide ? traceWideBvh(wideBvh.view(), r, anyHit) : traceBvh(binary.view(), r, anyHit);
+    }
+};
+
+// Runs the layout's GPU kernel: returns (t, prim) per ray.
+std::vector<Hit> traceGpu(const Accel& a, const std::vector<Ray>& rays, bool anyHit) {
     gpu::Context& ctx = test::gpuContext();
-    gpu::Buffer nodes(ctx, bvh.nodes.size() * 16, VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT, VK_FORMAT_R32G32B32A32_UINT);
-    nodes.upload(std::span<const uvec4>(bvh.nodes));
-    gpu::Buffer tris(ctx, bvh.tris.size() * 16, VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT, VK_FORMAT_R32G32B32A32_UINT);
-    tris.upload(std::span<const uvec4>(bvh.tris));
+    auto texels = [&](const std::vector<uvec4>& data) {
+        gpu::Buffer b(ctx, data.size() * 16, VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT, VK_FORMAT_R32G32B32A32_UINT);
+        b.upload(std::span<const uvec4>(data));
+        return b;
+    };
+    gpu::Buffer nodes = texels(a.wide ? a.wideBvh.units : a.binary.nodes);
+    gpu::Buffer tris = texels(a.wide ? a.wideBvh.units : a.binary.tris);
     gpu::Buffer rayBuf = gpu::Buffer::storage(ctx, std::span<const Ray>(rays));
     gpu::Buffer hitBuf(ctx, rays.size() * 16, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
-    static gpu::Kernel kernel(ctx, "trace_rays", {kSpv_trace_rays, sizeof(kSpv_trace_rays) / 4}, 8);
+    static gpu::Kernel binaryKernel(ctx, "trace_rays", {kSpv_trace_rays, sizeof(kSpv_trace_rays) / 4}, 8);
+    static gpu::Kernel wideKernel(ctx, "trace_rays_wide", {kSpv_trace_rays_wide, sizeof(kSpv_trace_rays_wide) / 4}, 8);
     struct {
         std::uint32_t count, anyHit;
     } push{std::uint32_t(rays.size()), anyHit ? 1u : 0u};
-    kernel.run({&nodes, &tris, &rayBuf, &hitBuf}, gpu::groupsFor(rays.size(), 64), 1, 1, &push, sizeof(push));
+    (a.wide ? wideKernel : binaryKernel)
+        .run({&nodes, &tris, &rayBuf, &hitBuf}, gpu::groupsFor(rays.size(), 64), 1, 1, &push, sizeof(push));
     std::vector<vec4> raw = hitBuf.download<vec4>(rays.size());
     std::vector<Hit> hits(rays.size());
     for (std::size_t i = 0; i < raw.size(); ++i)
@@ -74,20 +100,21 @@ std::vector<Hit> traceGpu(const accel::Bvh& bvh, const std::vector<Ray>& rays, b
     return hits;
 }
 
-using TraceTest = test::GpuTest;
+// The parameter: the wide layout (else the binary one).
+class TraceTest : public test::GpuTest, public ::testing::WithParamInterface<bool> {};
 
 }  // namespace
 
-TEST_F(TraceTest, CpuTraversalMatchesBruteForce) {
+TEST_P(TraceTest, CpuTraversalMatchesBruteForce) {
     const TestMesh m = test::triangleSoup(3000, 7);
-    const accel::Bvh bvh = accel::buildBvh(m.positions, m.triangles);
+    const Accel bvh(GetParam(), m.positions, m.triangles);
     std::printf("soup: %zu triangles, %u nodes, %u leaves, depth %u, SAH cost %.1f, built in %.1f ms\n",
-                m.triangles.size(), bvh.stats.nodes, bvh.stats.leaves, bvh.stats.maxDepth, bvh.stats.sahCost,
-                bvh.stats.buildMs);
+                m.triangles.size(), bvh.stats().nodes, bvh.stats().leaves, bvh.stats().maxDepth, bvh.stats().sahCost,
+                bvh.stats().buildMs);
     const std::vector<Ray> rays = randomRays(4000, 11, 1.5f);
     int hits = 0;
     for (const Ray& r : rays) {
-        const Hit a = traceBvh(bvh.view(), r, false);
+        const Hit a = bvh.trace(r, false);
         const Hit b = bruteForce(m, r, false);
         ASSERT_EQ(a.prim, b.prim);
         if (b.prim != kNoHit) {
@@ -95,25 +122,25 @@ TEST_F(TraceTest, CpuTraversalMatchesBruteForce) {
             EXPECT_EQ(a.t, b.t);  // the same triangle test on the same floats
         }
         // Any-hit: occluded exactly when the closest hit exists.
-        EXPECT_EQ(traceBvh(bvh.view(), r, true).prim != kNoHit, b.prim != kNoHit);
+        EXPECT_EQ(bvh.trace(r, true).prim != kNoHit, b.prim != kNoHit);
     }
     EXPECT_GT(hits, 1000);  // the test exercises hits, not only misses
 }
 
-TEST_F(TraceTest, GpuTraversalMatchesCpu) {
+TEST_P(TraceTest, GpuTraversalMatchesCpu) {
     const TestMesh m = test::icosphere(5, 1.0f);  // 20480 triangles
     TestMesh all = test::triangleSoup(5000, 3);
     const std::uint32_t base = std::uint32_t(all.positions.size());
     all.positions.insert(all.positions.end(), m.positions.begin(), m.positions.end());
     for (auto t : m.triangles) all.triangles.push_back(t + uvec3(base));
-    const accel::Bvh bvh = accel::buildBvh(all.positions, all.triangles);
+    const Accel bvh(GetParam(), all.positions, all.triangles);
     const std::vector<Ray> rays = randomRays(20000, 5, 2.0f);
     for (bool anyHit : {false, true}) {
         const std::vector<Hit> gpuHits = traceGpu(bvh, rays, anyHit);
         int mismatched = 0;
         double worst = 0.0;
         for (std::size_t i = 0; i < rays.size(); ++i) {
-            const Hit c = traceBvh(bvh.view(), rays[i], anyHit);
+            const Hit c = bvh.trace(rays[i], anyHit);
             if (anyHit) {
                 mismatched += (c.prim != kNoHit) != (gpuHits[i].prim != kNoHit);
                 continue;
@@ -128,11 +155,11 @@ TEST_F(TraceTest, GpuTraversalMatchesCpu) {
     }
 }
 
-TEST_F(TraceTest, ClosedMeshIsWatertightAtEdgesAndVertices) {
+TEST_P(TraceTest, ClosedMeshIsWatertightAtEdgesAndVertices) {
     // Rays from points inside a closed mesh aimed exactly at its vertices and edge midpoints,
     // where a non-watertight test lets rays slip between triangles.
     const TestMesh m = test::icosphere(3, 1.0f, vec3(0.3f, -0.2f, 0.1f));
-    const accel::Bvh bvh = accel::buildBvh(m.positions, m.triangles);
+    const Accel bvh(GetParam(), m.positions, m.triangles);
     std::vector<Ray> rays;
     const vec3 origins[] = {vec3(0.3f, -0.2f, 0.1f), vec3(0.5f, 0.1f, -0.2f), vec3(0.0f, -0.5f, 0.4f)};
     for (vec3 o : origins) {
@@ -144,7 +171,7 @@ TEST_F(TraceTest, ClosedMeshIsWatertightAtEdgesAndVertices) {
             }
     }
     int leaksCpu = 0;
-    for (const Ray& r : rays) leaksCpu += traceBvh(bvh.view(), r, false).prim == kNoHit;
+    for (const Ray& r : rays) leaksCpu += bvh.trace(r, false).prim == kNoHit;
     const std::vector<Hit> gpuHits = traceGpu(bvh, rays, false);
     int leaksGpu = 0;
     for (const Hit& h : gpuHits) leaksGpu += h.prim == kNoHit;
@@ -154,12 +181,12 @@ TEST_F(TraceTest, ClosedMeshIsWatertightAtEdgesAndVertices) {
     EXPECT_EQ(leaksGpu, 0);
 }
 
-TEST_F(TraceTest, OffsetOriginsNeverSelfIntersect) {
+TEST_P(TraceTest, OffsetOriginsNeverSelfIntersect) {
     // From hit points on a sphere far from the world origin (large ulps), rays leave towards
     // the outside (nothing else to hit) and towards the inside (must hit another triangle far away).
     for (vec3 center : {vec3(0.0f), vec3(1000.0f, -500.0f, 250.0f)}) {
         const TestMesh m = test::icosphere(3, 1.0f, center);
-        const accel::Bvh bvh = accel::buildBvh(m.positions, m.triangles);
+        const Accel bvh(GetParam(), m.positions, m.triangles);
         std::mt19937 rng(1);
         std::uniform_real_distribution<float> u(0.0f, 1.0f);
         int selfHits = 0, tests = 0;
@@ -176,10 +203,10 @@ TEST_F(TraceTest, OffsetOriginsNeverSelfIntersect) {
                 vec3 tangent = normalize(b - a);
                 vec3 d = normalize(lift * n + tangent);
                 Ray out{offsetRayOrigin(p, n), 0.0f, d, 1e30f};
-                const Hit h = traceBvh(bvh.view(), out, false);
+                const Hit h = bvh.trace(out, false);
                 selfHits += h.prim != kNoHit;
                 Ray in{offsetRayOrigin(p, -n), 0.0f, normalize(-lift * n + tangent), 1e30f};
-                const Hit hi = traceBvh(bvh.view(), in, false);
+                const Hit hi = bvh.trace(in, false);
                 selfHits += hi.prim == i || hi.prim == kNoHit;
                 tests += 2;
             }
@@ -190,16 +217,82 @@ TEST_F(TraceTest, OffsetOriginsNeverSelfIntersect) {
     }
 }
 
-TEST_F(TraceTest, EmptyAndSingleTriangleScenes) {
-    const accel::Bvh empty = accel::buildBvh({}, {});
+TEST_P(TraceTest, EmptyAndSingleTriangleScenes) {
+    const Accel empty(GetParam(), {}, {});
     Ray r{vec3(0.0f), 0.0f, vec3(0.0f, 0.0f, 1.0f), 1e30f};
-    EXPECT_EQ(traceBvh(empty.view(), r, false).prim, kNoHit);
+    EXPECT_EQ(empty.trace(r, false).prim, kNoHit);
     const std::vector<vec3> p = {vec3(-1, -1, 2), vec3(1, -1, 2), vec3(0, 1, 2)};
     const std::vector<uvec3> t = {uvec3(0, 1, 2)};
-    const accel::Bvh one = accel::buildBvh(p, t);
-    const Hit h = traceBvh(one.view(), r, false);
+    const Accel one(GetParam(), p, t);
+    const Hit h = one.trace(r, false);
     EXPECT_EQ(h.prim, 0u);
     EXPECT_FLOAT_EQ(h.t, 2.0f);
     EXPECT_EQ(traceGpu(one, {r}, false)[0].prim, 0u);
     EXPECT_EQ(traceGpu(empty, {r}, false)[0].prim, kNoHit);
 }
+
+// The wide layout's contract (wide_bvh.glsl): every child's decoded box contains its subtree's
+// triangles with a slack of at least 1/128 grid step, its units hold exactly those triangles,
+// and each unit is reached once.
+TEST(WideBvh, QuantizedBoxesContainTheirTriangles) {
+    TestMesh m = test::triangleSoup(4000, 9);
+    const TestMesh far = test::icosphere(3, 0.01f, vec3(1000.0f, -500.0f, 250.0f));  // large ulps, tiny nodes
+    const std::uint32_t base0 = std::uint32_t(m.positions.size());
+    m.positions.insert(m.positions.end(), far.positions.begin(), far.positions.end());
+    for (auto t : far.triangles) m.triangles.push_back(t + uvec3(base0));
+    const accel::WideBvh bvh = accel::buildWideBvh(m.positions, m.triangles);
+    const std::size_t units = bvh.units.size() / kWideBvhUnitTexels;
+    std::vector<int> reached(units, 0);
+    std::vector<std::uint32_t> seen;  // original triangle indices found in leaves
+    // Walk: (node unit, the box its parent gave it); the root's box is everything.
+    struct Item {
+        std::uint32_t unit;
+        dvec3 lo, hi;
+    };
+    std::vector<Item> todo{{0u, dvec3(-1e30), dvec3(1e30)}};
+    reached[0] = 1;
+    while (!todo.empty()) {
+        const Item it = todo.back();
+        todo.pop_back();
+        const uvec4* n = &bvh.units[std::size_t(it.unit) * kWideBvhUnitTexels];
+        const uint imask = n[0].w >> 24u, nodeBase = n[1].x, ends = n[1].y;
+        const uvec3 qlo(n[1].z, n[1].w, n[2].x), qhi(n[2].y, n[2].z, n[2].w);
+        for (uint i = 0; i < kWideBvhWidth; ++i) {
+            const uint begin = i == 0 ? 0u : (ends >> (8 * (i - 1))) & 0xffu, end = (ends >> (8 * i)) & 0xffu;
+            dvec3 lo, hi, step;
+            for (int a = 0; a < 3; ++a) {
+                step[a] = std::ldexp(1.0, int((n[0].w >> (8 * a)) & 0xffu) - 127);
+                const double origin = double(uintBitsToFloat(n[0][a]));
+                lo[a] = origin + double((qlo[a] >> (8 * i)) & 0xffu) * step[a];
+                hi[a] = origin + double((qhi[a] >> (8 * i)) & 0xffu) * step[a];
+            }
+            if ((imask >> i) & 1u) {
+                ASSERT_EQ(end, begin + 1);
+                ++reached[nodeBase + begin];
+                todo.push_back({nodeBase + begin, max(it.lo, lo), min(it.hi, hi)});  // inside all ancestors
+                continue;
+            }
+            for (uint u = nodeBase + begin; u < nodeBase + end; ++u) {
+                ++reached[u];
+                seen.push_back(bvh.units[std::size_t(u) * kWideBvhUnitTexels].w);
+                for (int k = 0; k < 3; ++k) {
+                    const vec3 v = uintBitsToFloat(uvec3(bvh.units[std::size_t(u) * kWideBvhUnitTexels + k]));
+                    for (int a = 0; a < 3; ++a) {
+                        EXPECT_LE(lo[a] + step[a] / 128.0, double(v[a]));
+                        EXPECT_GE(hi[a] - step[a] / 128.0, double(v[a]));
+                        EXPECT_LE(it.lo[a], double(v[a]));
+                        EXPECT_GE(it.hi[a], double(v[a]));
+                    }
+                }
+            }
+        }
+    }
+    for (std::size_t u = 0; u < units; ++u) EXPECT_EQ(reached[u], 1) << "unit " << u;
+    std::sort(seen.begin(), seen.end());
+    ASSERT_EQ(seen.size(), m.triangles.size());
+    for (std::size_t i = 0; i < seen.size(); ++i) EXPECT_EQ(seen[i], i);
+    EXPECT_LE(bvh.stats.stackDepth, kBvhStackSize);
+}
+
+INSTANTIATE_TEST_SUITE_P(Layouts, TraceTest, ::testing::Values(false, true),
+                         [](const ::testing::TestParamInfo<bool>& info) { return info.param ? "Wide" : "Binary"; });

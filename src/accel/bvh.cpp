@@ -164,15 +164,22 @@ private:
 
 std::uint32_t floatBits(float f) { return glm::floatBitsToUint(f); }
 
-}  // namespace
 
-Bvh buildBvh(std::span<const vec3> positions, std::span<const uvec3> triangles, const BvhBuildOptions& options) {
+// The binned-SAH tree over the triangles, as built: both layouts flatten it.
+struct Tree {
+    std::vector<Prim> prims;  // in leaf order
+    std::vector<BuildNode> nodes;
+    std::uint32_t maxDepth = 0;
+};
+
+Tree buildTree(std::span<const vec3> positions, std::span<const uvec3> triangles, const BvhBuildOptions& options) {
     if (!(options.traversalCost >= 0.0f) || options.minLeaf > kBvhMaxLeafSize)
         throw std::invalid_argument("BVH: traversal cost must be >= 0 and the minimum leaf size at most " +
                                     std::to_string(kBvhMaxLeafSize));
-    const auto start = std::chrono::steady_clock::now();
     if (triangles.size() > kMaxFirst) throw std::invalid_argument("BVH: too many triangles (" + std::to_string(triangles.size()) + ")");
-    std::vector<Prim> prims(triangles.size());
+    Tree tree;
+    std::vector<Prim>& prims = tree.prims;
+    prims.resize(triangles.size());
     for (std::size_t i = 0; i < triangles.size(); ++i) {
         const uvec3 t = triangles[i];
         if (t.x >= positions.size() || t.y >= positions.size() || t.z >= positions.size())
@@ -186,21 +193,35 @@ Bvh buildBvh(std::span<const vec3> positions, std::span<const uvec3> triangles, 
         }
         prims[i] = Prim{b, 0.5f * (b.lo + b.hi), std::uint32_t(i)};
     }
-
-    Bvh bvh;
     Builder builder(prims, options);
     if (!prims.empty()) builder.build(0, std::uint32_t(prims.size()), 0);
-    const std::vector<BuildNode>& nodes = builder.nodes;
+    tree.nodes = std::move(builder.nodes);
+    tree.maxDepth = builder.maxDepth;
+    return tree;
+}
+
+// A triangle's texels (bvh.glsl): vertices in float bits, the original index in v0's w.
+void appendTriangle(std::vector<uvec4>& out, std::span<const vec3> positions, std::span<const uvec3> triangles,
+                    std::uint32_t index) {
+    const uvec3 t = triangles[index];
+    for (int k = 0; k < 3; ++k) {
+        const vec3 v = positions[t[k]];
+        out.emplace_back(floatBits(v.x), floatBits(v.y), floatBits(v.z), k == 0 ? index : 0u);
+    }
+}
+
+}  // namespace
+
+Bvh buildBvh(std::span<const vec3> positions, std::span<const uvec3> triangles, const BvhBuildOptions& options) {
+    const auto start = std::chrono::steady_clock::now();
+    const Tree tree = buildTree(positions, triangles, options);
+    const std::vector<Prim>& prims = tree.prims;
+    const std::vector<BuildNode>& nodes = tree.nodes;
+    Bvh bvh;
 
     // Triangles in leaf order.
     bvh.tris.reserve(prims.size() * 3);
-    for (const Prim& p : prims) {
-        const uvec3 t = triangles[p.index];
-        for (int k = 0; k < 3; ++k) {
-            const vec3 v = positions[t[k]];
-            bvh.tris.emplace_back(floatBits(v.x), floatBits(v.y), floatBits(v.z), k == 0 ? p.index : 0u);
-        }
-    }
+    for (const Prim& p : prims) appendTriangle(bvh.tris, positions, triangles, p.index);
 
     // Flatten: one GPU node per interior build node, holding its children's boxes; a root that
     // is a leaf (tiny meshes) or an empty mesh gets a node of its own.
@@ -238,7 +259,7 @@ Bvh buildBvh(std::span<const vec3> positions, std::span<const uvec3> triangles, 
     // Statistics and the SAH cost of the result.
     BvhStats& s = bvh.stats;
     s.nodes = gpuNodes;
-    s.maxDepth = builder.maxDepth;
+    s.maxDepth = tree.maxDepth;
     if (!nodes.empty() && nodes[0].box.area() > 0.0f) {
         const float rootArea = nodes[0].box.area();
         for (const BuildNode& n : nodes) {
@@ -249,6 +270,188 @@ Bvh buildBvh(std::span<const vec3> positions, std::span<const uvec3> triangles, 
                 s.sahCost += double(n.box.area() / rootArea) * options.traversalCost;
             }
         }
+    }
+    s.buildMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    return bvh;
+}
+
+
+namespace {
+
+// One axis of a wide node's grid (wide_bvh.glsl): planes origin + q * 2^exponent, q = 0..255,
+// covering [lo, hi] with room for the slack below on either side.
+struct GridAxis {
+    float origin = 0.0f;
+    int exponent = 0;
+
+    GridAxis(float lo, float hi) {
+        // A step of at least 64 ulps of the coordinates, so that rounding the origin down to a
+        // float moves it by at most 1/64 step; at least (hi - lo) / 250, so that 255 steps cover
+        // the range plus the slack.
+        const double ulp = std::max(double(std::nextafter(std::max(std::abs(lo), std::abs(hi)),
+                                                          std::numeric_limits<float>::infinity())) -
+                                        double(std::max(std::abs(lo), std::abs(hi))),
+                                    std::ldexp(1.0, -149));
+        const double need = std::max((double(hi) - double(lo)) / 250.0, 64.0 * ulp);
+        exponent = std::clamp(int(std::ceil(std::log2(need))), -100, 120);
+        while (std::ldexp(1.0, exponent) < need) ++exponent;
+        const double wanted = double(lo) - step() / 32.0;
+        origin = float(wanted);
+        if (double(origin) > wanted) origin = std::nextafter(origin, -std::numeric_limits<float>::infinity());
+    }
+    double step() const { return std::ldexp(1.0, exponent); }
+    // Outward rounding with a slack of at least 1/64 step, which dominates the rounding error
+    // of the traversal's plane distances (wide_bvh.glsl).
+    std::uint32_t below(float x) const {
+        return std::uint32_t(std::clamp(std::floor((double(x) - origin) / step() - 1.0 / 64.0), 0.0, 255.0));
+    }
+    std::uint32_t above(float x) const {
+        return std::uint32_t(std::clamp(std::ceil((double(x) - origin) / step() + 1.0 / 64.0), 0.0, 255.0));
+    }
+};
+
+}  // namespace
+
+WideBvh buildWideBvh(std::span<const vec3> positions, std::span<const uvec3> triangles,
+                     const BvhBuildOptions& options) {
+    const auto start = std::chrono::steady_clock::now();
+    const Tree tree = buildTree(positions, triangles, options);
+    const std::vector<BuildNode>& nodes = tree.nodes;
+    WideBvh bvh;
+
+    // Collapse: a wide node takes a binary interior node's two children and opens the interior
+    // child of largest surface area until it has four children or only leaves; interior
+    // children first (the layout requires it). A root that is a leaf (tiny meshes) becomes the
+    // only child of the root; an empty mesh gets a root without children.
+    using Children = std::array<std::int32_t, kWideBvhWidth>;  // build node ids, -1: none
+    auto collapse = [&](std::int32_t id) {
+        Children c{-1, -1, -1, -1};
+        if (nodes[std::size_t(id)].leaf()) {
+            c[0] = id;
+            return c;
+        }
+        c[0] = nodes[std::size_t(id)].child[0];
+        c[1] = nodes[std::size_t(id)].child[1];
+        for (std::uint32_t n = 2; n < kWideBvhWidth; ++n) {
+            int open = -1;
+            for (std::uint32_t i = 0; i < n; ++i) {
+                const BuildNode& child = nodes[std::size_t(c[i])];
+                if (!child.leaf() && (open < 0 || child.box.area() > nodes[std::size_t(c[open])].box.area())) open = int(i);
+            }
+            if (open < 0) break;
+            const BuildNode& opened = nodes[std::size_t(c[open])];
+            c[open] = opened.child[0];
+            c[n] = opened.child[1];
+        }
+        std::stable_partition(c.begin(), c.end(), [&](std::int32_t k) { return k >= 0 && !nodes[std::size_t(k)].leaf(); });
+        std::stable_partition(c.begin(), c.end(), [](std::int32_t k) { return k >= 0; });
+        return c;
+    };
+
+    // Units in breadth-first order: a node's children get a block of units when the node is
+    // laid out, its interior children's nodes first, then its leaves' triangles.
+    struct Pending {
+        std::int32_t build;  // the build node this wide node collapses
+        std::uint32_t unit;
+    };
+    std::vector<Pending> order;
+    std::vector<Children> children;  // per wide node, in `order`
+    bvh.units.assign(kWideBvhUnitTexels, uvec4(0u));  // the root
+    order.push_back({nodes.empty() ? -1 : 0, 0u});
+    for (std::size_t k = 0; k < order.size(); ++k) {
+        const Children c = order[k].build >= 0 ? collapse(order[k].build) : Children{-1, -1, -1, -1};
+        children.push_back(c);
+        const std::uint32_t base = std::uint32_t(bvh.units.size() / kWideBvhUnitTexels);
+        Box box;
+        std::uint32_t imask = 0, ends = 0, end = 0;
+        for (std::uint32_t i = 0; i < kWideBvhWidth; ++i) {
+            if (c[i] < 0) {
+                ends |= end << (8 * i);
+                continue;
+            }
+            const BuildNode& n = nodes[std::size_t(c[i])];
+            box.grow(n.box);
+            if (!n.leaf()) {
+                imask |= 1u << i;
+                order.push_back({c[i], base + end});
+                bvh.units.resize(bvh.units.size() + kWideBvhUnitTexels, uvec4(0u));
+                end += 1;
+            } else {
+                for (std::uint32_t p = n.first; p < n.first + n.count; ++p)
+                    appendTriangle(bvh.units, positions, triangles, tree.prims[p].index);
+                end += n.count;
+            }
+            ends |= end << (8 * i);
+        }
+        if (box.empty()) box.grow(vec3(0.0f));
+        const GridAxis grid[3] = {{box.lo.x, box.hi.x}, {box.lo.y, box.hi.y}, {box.lo.z, box.hi.z}};
+        uvec4* texel = &bvh.units[std::size_t(order[k].unit) * kWideBvhUnitTexels];
+        std::uint32_t exps = imask << 24;
+        for (int axis = 0; axis < 3; ++axis) {
+            texel[0][axis] = floatBits(grid[axis].origin);
+            exps |= std::uint32_t(grid[axis].exponent + 127) << (8 * axis);
+        }
+        texel[0].w = exps;
+        texel[1].x = base;
+        texel[1].y = ends;
+        std::uint32_t qlo[3] = {0, 0, 0}, qhi[3] = {0, 0, 0};  // missing children: a point box
+        for (std::uint32_t i = 0; i < kWideBvhWidth; ++i) {
+            if (c[i] < 0) continue;
+            const Box& b = nodes[std::size_t(c[i])].box;
+            for (int axis = 0; axis < 3; ++axis) {
+                qlo[axis] |= grid[axis].below(b.lo[axis]) << (8 * i);
+                qhi[axis] |= grid[axis].above(b.hi[axis]) << (8 * i);
+            }
+        }
+        texel[1].z = qlo[0];
+        texel[1].w = qlo[1];
+        texel[2] = uvec4(qlo[2], qhi[0], qhi[1], qhi[2]);
+    }
+    if (bvh.units.size() / kWideBvhUnitTexels > kMaxFirst)
+        throw std::invalid_argument("BVH: too many units (" + std::to_string(bvh.units.size() / kWideBvhUnitTexels) + ")");
+
+    // The deepest stack traversal can need: a node with m interior children pushes at most
+    // m - 1 of them above the stack it was entered with. Children come after their parent.
+    std::vector<std::uint32_t> need(order.size(), 0);
+    {
+        std::vector<std::pair<std::uint32_t, std::uint32_t>> unitToWide(order.size());
+        for (std::size_t k = 0; k < order.size(); ++k) unitToWide[k] = {order[k].unit, std::uint32_t(k)};
+        std::sort(unitToWide.begin(), unitToWide.end());
+        auto wideOf = [&](std::uint32_t unit) {
+            return std::lower_bound(unitToWide.begin(), unitToWide.end(), std::make_pair(unit, 0u))->second;
+        };
+        for (std::size_t k = order.size(); k-- > 0;) {
+            const uvec4* texel = &bvh.units[std::size_t(order[k].unit) * kWideBvhUnitTexels];
+            const std::uint32_t imask = texel[0].w >> 24;
+            std::uint32_t inner = 0, deepest = 0;
+            for (std::uint32_t i = 0; i < kWideBvhWidth; ++i)
+                if ((imask >> i) & 1u) deepest = std::max(deepest, need[wideOf(texel[1].x + inner++)]);
+            need[k] = inner > 0 ? inner - 1 + deepest : 0;
+        }
+    }
+    if (need[0] > kBvhStackSize)
+        throw std::runtime_error("BVH: wide traversal would need " + std::to_string(need[0]) + " stack entries (at most " +
+                                 std::to_string(kBvhStackSize) + ")");
+
+    BvhStats& s = bvh.stats;
+    s.nodes = std::uint32_t(order.size());
+    s.maxDepth = tree.maxDepth;
+    s.stackDepth = need[0];
+    if (!nodes.empty() && nodes[0].box.area() > 0.0f) {
+        const float rootArea = nodes[0].box.area();
+        s.sahCost = options.traversalCost;
+        for (const Children& c : children)
+            for (std::int32_t id : c) {
+                if (id < 0) continue;
+                const BuildNode& n = nodes[std::size_t(id)];
+                const double area = double(n.box.area() / rootArea);
+                if (n.leaf()) {
+                    ++s.leaves;
+                    s.sahCost += area * n.count;
+                } else {
+                    s.sahCost += area * options.traversalCost;
+                }
+            }
     }
     s.buildMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
     return bvh;

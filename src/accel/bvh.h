@@ -1,6 +1,7 @@
 #pragma once
-// Binned-SAH BVH over triangles, built on the CPU and flattened into the GPU layout that
-// shaders/lib/bvh.glsl documents and traverses (the same code traverses it on the CPU).
+// Binned-SAH BVH over triangles, built on the CPU and flattened into one of two GPU layouts,
+// each documented and traversed (on the GPU and on the CPU alike) by a shared header: the binary
+// layout of shaders/lib/bvh.glsl and the 4-wide quantized one of shaders/lib/wide_bvh.glsl.
 #include <glm/glm.hpp>
 
 #include <cstdint>
@@ -8,6 +9,7 @@
 #include <vector>
 
 #include "lib/bvh.glsl"
+#include "lib/wide_bvh.glsl"
 
 namespace srbf::accel {
 
@@ -17,6 +19,7 @@ struct BvhStats {
     std::uint32_t leaves = 0;
     std::uint32_t maxDepth = 0;
     double sahCost = 0.0;  // expected cost relative to one triangle test, traversal step = 1
+    std::uint32_t stackDepth = 0;  // wide layout: the most stack entries traversal can need
 };
 
 struct Bvh {
@@ -25,6 +28,14 @@ struct Bvh {
     BvhStats stats;
 
     BvhView view() const { return BvhView{nodes.data(), tris.data()}; }
+};
+
+// The 4-wide layout: nodes and triangles in one array of 3-texel units (wide_bvh.glsl).
+struct WideBvh {
+    std::vector<glm::uvec4> units;
+    BvhStats stats;
+
+    BvhView view() const { return BvhView{units.data(), units.data()}; }
 };
 
 // The SAH's knobs. Costs are relative to one triangle test; the defaults are what
@@ -39,5 +50,10 @@ struct BvhBuildOptions {
 // scene loader drops degenerates before this.
 Bvh buildBvh(std::span<const glm::vec3> positions, std::span<const glm::uvec3> triangles,
              const BvhBuildOptions& options = {});
+
+// The same tree collapsed into the 4-wide layout. Also throws std::runtime_error when its
+// traversal could need more than kBvhStackSize stack entries.
+WideBvh buildWideBvh(std::span<const glm::vec3> positions, std::span<const glm::uvec3> triangles,
+                     const BvhBuildOptions& options = {});
 
 }  // namespace srbf::accel

@@ -1,0 +1,145 @@
+// Traversal of the 4-wide BVH with 8-bit child boxes (closest hit and any hit), shared by the
+// GPU kernels and the CPU reference. A compressed wide BVH after Ylitie, Karras and Laine,
+// "Efficient Incoherent Ray Traversal on GPUs Through Compressed Wide BVHs" (HPG 2017), cut
+// to 4 children so that a node is 3 texels: lavapipe's cost per texel fetch is what makes the
+// binary layout's 2 texels per child expensive.
+//
+// Layout, built by buildWideBvh (src/accel/bvh.cpp): one array of units of 3 uvec4 texels;
+// a unit is a node or a triangle, and unit 0 is the root. A triangle unit is the binary
+// layout's triangle (bvh.glsl): (v0.xyz, original primitive index), (v1.xyz, 0), (v2.xyz, 0).
+// A node unit:
+//   [0] = (origin.xyz as float bits, ex | ey << 8 | ez << 16 | imask << 24)
+//   [1] = (base, ends, qlo.x, qlo.y)
+//   [2] = (qlo.z, qhi.x, qhi.y, qhi.z)
+// - Child boxes live on the node's grid: plane q (0..255) of axis a is origin.a + q * 2^(e_a - 127),
+//   e_a being the biased exponent byte; byte i of each q word belongs to child i. The builder
+//   rounds the boxes outwards with a slack of at least 1/128 of a grid step, which covers the
+//   rounding of the slab distances computed below (a box a ray touches is never culled).
+// - The children's units are contiguous: child i owns units base + begin_i .. base + end_i - 1,
+//   where end_i is byte i of `ends` and begin_i = end_(i-1) (begin_0 = 0). Interior children
+//   (bit i of imask) come first and own one unit, their node; a leaf child owns its triangles.
+//   Missing children own no units and have a point box.
+//
+// Data access is the binary layout's: BVH_NODE(i) and BVH_TRI(i) must both read the unit
+// array (GLSL: bind it to both uBvhNodes and uBvhTris; C++: BvhView{units, units}). A hit's
+// `slot` is its triangle's unit.
+#ifndef SRBF_WIDE_BVH_GLSL
+#define SRBF_WIDE_BVH_GLSL
+#include "bvh.glsl"
+
+SRBF_BEGIN
+
+const uint kWideBvhWidth = 4u;
+const uint kWideBvhUnitTexels = 3u;
+const uint kWideBvhNoChild = 0xffffffffu;  // sort key of a child that is not an interior node hit
+
+// Child i's slab test, its box decoded from the node's bytes with integer operations:
+// distance to plane q = q * a + b, where a = 2^e * invDir and b = (origin - ray.origin) * invDir.
+SRBF_FN bool hitQuantizedBox(uvec3 qlo, uvec3 qhi, uint shift, vec3 a, vec3 b, float tMin, float tMax,
+                             OUT(float) tNear) {
+    vec3 t0 = vec3((qlo >> shift) & 0xffu) * a + b;
+    vec3 t1 = vec3((qhi >> shift) & 0xffu) * a + b;
+    vec3 tn = min(t0, t1);
+    vec3 tf = max(t0, t1);
+    tNear = max(max(tn.x, tn.y), max(tn.z, tMin));
+    float tFar = min(min(tf.x, tf.y), min(tf.z, tMax)) * 1.00000036f;
+    return tNear <= tFar;
+}
+
+// Sort key of child i: interior children hit order by distance (tNear >= 0, so its float bits
+// order as integers), the low two bits say which child; everything else sorts last.
+SRBF_FN uint wideChildKey(bool hitBox, uint imask, uint i, float tNear) {
+    return hitBox && ((imask >> i) & 1u) != 0u ? ((floatBitsToUint(tNear) & ~3u) | i) : kWideBvhNoChild;
+}
+
+SRBF_FN void sortPair(INOUT(uint) a, INOUT(uint) b) {
+    uint lo = min(a, b);
+    b = max(a, b);
+    a = lo;
+}
+
+// Closest hit (anyHit = false) or first hit found (anyHit = true) in (ray.tMin, ray.tMax).
+//
+// Shaped for lavapipe as traceBvh is (8 invocations per SIMD program, both sides of every `if`
+// executed under a mask): the four child boxes are tested unconditionally, in straight-line
+// code; the interior children hit are ordered by a sorting network on packed keys, the nearest
+// visited next and the others pushed; the leaves hit are gathered into one unit range (from the
+// first hit leaf's first triangle to the last hit leaf's last: a leaf in between that was not
+// hit only costs its tests), and the inner loop runs until this lane has such a range, then one
+// loop tests all lanes' triangles together.
+SRBF_FN Hit traceWideBvh(BVH_PARAM Ray ray, bool anyHit) {
+    Hit hit;
+    hit.t = ray.tMax;
+    hit.prim = kNoHit;
+    hit.bary = vec2(0.0f);
+    hit.slot = 0u;
+    RayShear sh = makeRayShear(ray.dir);
+    vec3 invDir = safeInverse(ray.dir);
+    uint stack[kBvhStackSize];
+    uint sp = 0u;
+    uint node = 0u;  // kBvhEmpty: traversal finished
+    while (true) {
+        uint leafBegin = 0u;
+        uint leafEnd = 0u;
+        while (node != kBvhEmpty) {
+            uvec4 n0 = BVH_NODE(3u * node);
+            uvec4 n1 = BVH_NODE(3u * node + 1u);
+            uvec4 n2 = BVH_NODE(3u * node + 2u);
+            vec3 scale = uintBitsToFloat(uvec3(n0.w << 23u, n0.w << 15u, n0.w << 7u) & uvec3(0x7f800000u));
+            vec3 a = scale * invDir;
+            vec3 b = (uintBitsToFloat(uvec3(n0)) - ray.origin) * invDir;
+            uint imask = n0.w >> 24u;
+            uint base = n1.x;
+            uint ends = n1.y;
+            uvec3 qlo = uvec3(n1.z, n1.w, n2.x);
+            uvec3 qhi = uvec3(n2.y, n2.z, n2.w);
+            float t0;
+            float t1;
+            float t2;
+            float t3;
+            bool h0 = hitQuantizedBox(qlo, qhi, 0u, a, b, ray.tMin, ray.tMax, t0);
+            bool h1 = hitQuantizedBox(qlo, qhi, 8u, a, b, ray.tMin, ray.tMax, t1);
+            bool h2 = hitQuantizedBox(qlo, qhi, 16u, a, b, ray.tMin, ray.tMax, t2);
+            bool h3 = hitQuantizedBox(qlo, qhi, 24u, a, b, ray.tMin, ray.tMax, t3);
+            // Leaves hit: the smallest begin and the largest end among them (begin_i = end_(i-1)).
+            uint leaves = (h0 ? 1u : 0u) | (h1 ? 2u : 0u) | (h2 ? 4u : 0u) | (h3 ? 8u : 0u);
+            leaves &= ~imask;
+            uint e0 = ends & 0xffu;
+            uint e1 = (ends >> 8u) & 0xffu;
+            uint e2 = (ends >> 16u) & 0xffu;
+            uint e3 = ends >> 24u;
+            uint lo = (leaves & 1u) != 0u ? 0u : (leaves & 2u) != 0u ? e0 : (leaves & 4u) != 0u ? e1 : e2;
+            uint hi = (leaves & 8u) != 0u ? e3 : (leaves & 4u) != 0u ? e2 : (leaves & 2u) != 0u ? e1 : e0;
+            leafBegin = base + lo;
+            leafEnd = leaves != 0u ? base + hi : leafBegin;
+            // Interior children hit, nearest first.
+            uint k0 = wideChildKey(h0, imask, 0u, t0);
+            uint k1 = wideChildKey(h1, imask, 1u, t1);
+            uint k2 = wideChildKey(h2, imask, 2u, t2);
+            uint k3 = wideChildKey(h3, imask, 3u, t3);
+            sortPair(k0, k1);
+            sortPair(k2, k3);
+            sortPair(k0, k2);
+            sortPair(k1, k3);
+            sortPair(k1, k2);
+            if (k3 != kWideBvhNoChild) stack[sp++] = base + (k3 & 3u);
+            if (k2 != kWideBvhNoChild) stack[sp++] = base + (k2 & 3u);
+            if (k1 != kWideBvhNoChild) stack[sp++] = base + (k1 & 3u);
+            if (k0 != kWideBvhNoChild)
+                node = base + (k0 & 3u);
+            else
+                node = sp > 0u ? stack[--sp] : kBvhEmpty;
+            if (leafBegin < leafEnd) break;  // triangles to test
+        }
+        // The triangles of the leaves hit, all lanes together.
+        for (uint u = leafBegin; u < leafEnd; ++u) {
+            if (intersectSlot(BVH_ARG u, ray, sh, hit) && anyHit) return hit;
+        }
+        if (node == kBvhEmpty) break;
+    }
+    return hit;
+}
+
+SRBF_END
+
+#endif
