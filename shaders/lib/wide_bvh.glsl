@@ -32,15 +32,19 @@ SRBF_BEGIN
 const uint kWideBvhWidth = 4u;
 const uint kWideBvhUnitTexels = 3u;
 const uint kWideBvhNoChild = 0xffffffffu;  // sort key of a child that is not an interior node hit
+// A stack entry holds the interior children of one node still to visit: base << 8 | count << 6
+// | their slots, two bits each from bit 0, nearest first (count 1..3). Hence units below 2^24
+// (the builder checks) and at most one entry per node on the path from the root.
+const uint kWideBvhMaxUnits = 1u << 24u;
 
 // Child i's slab test, its box decoded from the node's bytes with integer operations:
 // distance to plane q = q * a + b, where a = 2^e * invDir and b = (origin - ray.origin) * invDir.
-SRBF_FN bool hitQuantizedBox(uvec3 qlo, uvec3 qhi, uint shift, vec3 a, vec3 b, float tMin, float tMax,
+// qNear/qFar are the plane words the ray meets first/last on each axis (qlo/qhi swapped where
+// the direction is negative), which spares a min and a max per axis and child.
+SRBF_FN bool hitQuantizedBox(uvec3 qNear, uvec3 qFar, uint shift, vec3 a, vec3 b, float tMin, float tMax,
                              OUT(float) tNear) {
-    vec3 t0 = vec3((qlo >> shift) & 0xffu) * a + b;
-    vec3 t1 = vec3((qhi >> shift) & 0xffu) * a + b;
-    vec3 tn = min(t0, t1);
-    vec3 tf = max(t0, t1);
+    vec3 tn = vec3((qNear >> shift) & 0xffu) * a + b;
+    vec3 tf = vec3((qFar >> shift) & 0xffu) * a + b;
     tNear = max(max(tn.x, tn.y), max(tn.z, tMin));
     float tFar = min(min(tf.x, tf.y), min(tf.z, tMax)) * 1.00000036f;
     return tNear <= tFar;
@@ -63,7 +67,8 @@ SRBF_FN void sortPair(INOUT(uint) a, INOUT(uint) b) {
 // Shaped for lavapipe as traceBvh is (8 invocations per SIMD program, both sides of every `if`
 // executed under a mask): the four child boxes are tested unconditionally, in straight-line
 // code; the interior children hit are ordered by a sorting network on packed keys, the nearest
-// visited next and the others pushed; the leaves hit are gathered into one unit range (from the
+// visited next and the others pushed as one entry (one stack write per node; lavapipe scatters a
+// per-invocation array access lane by lane); the leaves hit are gathered into one unit range (from the
 // first hit leaf's first triangle to the last hit leaf's last: a leaf in between that was not
 // hit only costs its tests), and the inner loop runs until this lane has such a range, then one
 // loop tests all lanes' triangles together.
@@ -75,7 +80,8 @@ SRBF_FN Hit traceWideBvh(BVH_PARAM Ray ray, bool anyHit) {
     hit.slot = 0u;
     RayShear sh = makeRayShear(ray.dir);
     vec3 invDir = safeInverse(ray.dir);
-    uint stack[kBvhStackSize];
+    bvec3 negDir = lessThan(invDir, vec3(0.0f));
+    uint stack[kBvhStackSize];  // entries as kWideBvhMaxUnits says
     uint sp = 0u;
     uint node = 0u;  // kBvhEmpty: traversal finished
     while (true) {
@@ -93,14 +99,16 @@ SRBF_FN Hit traceWideBvh(BVH_PARAM Ray ray, bool anyHit) {
             uint ends = n1.y;
             uvec3 qlo = uvec3(n1.z, n1.w, n2.x);
             uvec3 qhi = uvec3(n2.y, n2.z, n2.w);
+            uvec3 qNear = mix(qlo, qhi, negDir);
+            uvec3 qFar = mix(qhi, qlo, negDir);
             float t0;
             float t1;
             float t2;
             float t3;
-            bool h0 = hitQuantizedBox(qlo, qhi, 0u, a, b, ray.tMin, ray.tMax, t0);
-            bool h1 = hitQuantizedBox(qlo, qhi, 8u, a, b, ray.tMin, ray.tMax, t1);
-            bool h2 = hitQuantizedBox(qlo, qhi, 16u, a, b, ray.tMin, ray.tMax, t2);
-            bool h3 = hitQuantizedBox(qlo, qhi, 24u, a, b, ray.tMin, ray.tMax, t3);
+            bool h0 = hitQuantizedBox(qNear, qFar, 0u, a, b, ray.tMin, ray.tMax, t0);
+            bool h1 = hitQuantizedBox(qNear, qFar, 8u, a, b, ray.tMin, ray.tMax, t1);
+            bool h2 = hitQuantizedBox(qNear, qFar, 16u, a, b, ray.tMin, ray.tMax, t2);
+            bool h3 = hitQuantizedBox(qNear, qFar, 24u, a, b, ray.tMin, ray.tMax, t3);
             // Leaves hit: the smallest begin and the largest end among them (begin_i = end_(i-1)).
             uint leaves = (h0 ? 1u : 0u) | (h1 ? 2u : 0u) | (h2 ? 4u : 0u) | (h3 ? 8u : 0u);
             leaves &= ~imask;
@@ -122,13 +130,24 @@ SRBF_FN Hit traceWideBvh(BVH_PARAM Ray ray, bool anyHit) {
             sortPair(k0, k2);
             sortPair(k1, k3);
             sortPair(k1, k2);
-            if (k3 != kWideBvhNoChild) stack[sp++] = base + (k3 & 3u);
-            if (k2 != kWideBvhNoChild) stack[sp++] = base + (k2 & 3u);
-            if (k1 != kWideBvhNoChild) stack[sp++] = base + (k1 & 3u);
-            if (k0 != kWideBvhNoChild)
+            // The nearest is next; the others go on the stack as one entry.
+            uint rest = (k1 & 3u) | ((k2 & 3u) << 2u) | ((k3 & 3u) << 4u);
+            uint pushed = (k1 != kWideBvhNoChild ? 1u : 0u) + (k2 != kWideBvhNoChild ? 1u : 0u) +
+                          (k3 != kWideBvhNoChild ? 1u : 0u);
+            if (pushed != 0u) stack[sp++] = (base << 8u) | (pushed << 6u) | rest;
+            if (k0 != kWideBvhNoChild) {
                 node = base + (k0 & 3u);
-            else
-                node = sp > 0u ? stack[--sp] : kBvhEmpty;
+            } else if (sp > 0u) {
+                uint e = stack[sp - 1u];
+                node = (e >> 8u) + (e & 3u);
+                uint left = ((e >> 6u) & 3u) - 1u;
+                if (left != 0u)
+                    stack[sp - 1u] = (e & 0xffffff00u) | (left << 6u) | ((e & 0x3fu) >> 2u);
+                else
+                    --sp;
+            } else {
+                node = kBvhEmpty;
+            }
             if (leafBegin < leafEnd) break;  // triangles to test
         }
         // The triangles of the leaves hit, all lanes together.

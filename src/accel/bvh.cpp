@@ -407,11 +407,11 @@ WideBvh buildWideBvh(std::span<const vec3> positions, std::span<const uvec3> tri
         texel[1].w = qlo[1];
         texel[2] = uvec4(qlo[2], qhi[0], qhi[1], qhi[2]);
     }
-    if (bvh.units.size() / kWideBvhUnitTexels > kMaxFirst)
+    if (bvh.units.size() / kWideBvhUnitTexels > kWideBvhMaxUnits)
         throw std::invalid_argument("BVH: too many units (" + std::to_string(bvh.units.size() / kWideBvhUnitTexels) + ")");
 
-    // The deepest stack traversal can need: a node with m interior children pushes at most
-    // m - 1 of them above the stack it was entered with. Children come after their parent.
+    // The deepest stack traversal can need: a node with two or more interior children pushes
+    // one entry above the stack it was entered with. Children come after their parent.
     std::vector<std::uint32_t> need(order.size(), 0);
     {
         std::vector<std::pair<std::uint32_t, std::uint32_t>> unitToWide(order.size());
@@ -426,7 +426,7 @@ WideBvh buildWideBvh(std::span<const vec3> positions, std::span<const uvec3> tri
             std::uint32_t inner = 0, deepest = 0;
             for (std::uint32_t i = 0; i < kWideBvhWidth; ++i)
                 if ((imask >> i) & 1u) deepest = std::max(deepest, need[wideOf(texel[1].x + inner++)]);
-            need[k] = inner > 0 ? inner - 1 + deepest : 0;
+            need[k] = (inner > 1 ? 1 : 0) + deepest;
         }
     }
     if (need[0] > kBvhStackSize)
