@@ -3,6 +3,7 @@
 // buffer) to letterboxed 8-bit sRGB pixels of the swapchain's size and byte order, which the
 // host then copies into the swapchain image (src/preview/display.cpp).
 #extension GL_GOOGLE_include_directive : require
+#extension GL_KHR_shader_subgroup_vote : require
 #include "lib/display.glsl"
 
 layout(local_size_x = 8, local_size_y = 8) in;

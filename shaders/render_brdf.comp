@@ -1,6 +1,7 @@
 #version 460
 // Renders one pass of samples per pixel with one method, no AOV (renderer.cpp): the other methods' code drops out.
 #extension GL_GOOGLE_include_directive : require
+#extension GL_KHR_shader_subgroup_vote : require
 #define SRBF_PRODUCTS 0
 #define SRBF_ONLY_METHOD kMethodBrdf
 #include "render_body.glsl"

@@ -2,6 +2,7 @@
 // trace_rays.comp on the 4-wide layout (lib/wide_bvh.glsl): the unit array is bound to both
 // texel buffers. Used by tests/test_trace.cpp and `srbf bench rays`.
 #extension GL_GOOGLE_include_directive : require
+#extension GL_KHR_shader_subgroup_vote : require
 layout(binding = 0) uniform usamplerBuffer uBvhNodes;
 layout(binding = 1) uniform usamplerBuffer uBvhTris;
 #include "lib/wide_bvh.glsl"

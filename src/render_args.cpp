@@ -167,15 +167,15 @@ render::PreparedScene loadPreparedScene(const RenderArgs& args, bool fitLobes,
     prepare.brdfLookup = args.brdfLookup == "nearest" ? kBrdfLookupNearest : kBrdfLookupLinear;
     render::PreparedScene prepared = render::prepareScene(scene, fitLobes ? &envImages : nullptr, prepare);
     for (MaterialGpu& m : prepared.materials) m.cosineShare = args.brdfCosineShare;
-    std::printf("scene %s: %zu triangles (%zu degenerate dropped), %zu env map(s); BVH %u nodes, depth %u, "
-                "built in %.1f ms\n",
+    std::printf("scene %s: %zu triangles (%zu degenerate dropped), %zu env map(s); BVH %u nodes (4-wide), "
+                "depth %u, built in %.1f ms\n",
                 args.scene.c_str(), scene.mesh.triangles.size(), scene.degenerateTriangles, scene.envmaps.size(),
                 prepared.bvh.stats.nodes, prepared.bvh.stats.maxDepth, prepared.bvh.stats.buildMs);
     // What the device will hold (Renderer's buffers), so that a scene near its limits says where.
     const auto mib = [](std::size_t bytes) { return double(bytes) / (1024.0 * 1024.0); };
     std::printf("device memory: BVH %.1f MiB, triangle attributes %.1f MiB, env maps %.1f MiB, sampling distributions "
                 "%.1f MiB, measured BRDF tables %.1f MiB\n",
-                mib((prepared.bvh.nodes.size() + prepared.bvh.tris.size()) * sizeof(glm::uvec4)),
+                mib(prepared.bvh.units.size() * sizeof(glm::uvec4)),
                 mib(prepared.attrs.size() * sizeof(prepared.attrs[0])), mib(prepared.envTexels.size() * (prepared.envTexelsHalf ? 8 : 16)),
                 mib(prepared.dist.size() * sizeof(float)), mib(prepared.brdfTexels.size() / 3 * sizeof(glm::vec4)));
     if (fitLobes) {

@@ -73,7 +73,7 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
     SampleStream stream = sampleStream(pixelIndex, sampleIndex, pc.seed, (pc.flags >> kSamplerShift) & 0xffu);
     vec2 pos = aov != kAovNone ? vec2(pixel) + vec2(0.5f) : vec2(pixel) + sample2D(stream, kDimCamera);
     Ray ray = cameraRay(pc, pos);
-    Hit hit = traceBvh(SCENE_BVH ray, false);
+    Hit hit = traceWideBvh(SCENE_BVH ray, false);
 
     if (aov != kAovNone) {
         if (hit.prim == kNoHit) return aov == kAovPrimitive ? vec4(-1.0f, -1.0f, -1.0f, 0.0f) : vec4(0.0f);

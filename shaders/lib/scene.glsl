@@ -1,7 +1,8 @@
 // How the shared shading code reaches the scene, on the GPU and on the CPU, and what it first
 // does with it: camera rays, hit points, shadow rays.
 //
-// GLSL includers declare, before including: uBvhNodes, uBvhTris (usamplerBuffer),
+// GLSL includers enable GL_KHR_shader_subgroup_vote and declare, before including: uBvhNodes
+// and uBvhTris (usamplerBuffer; both read the 4-wide BVH's units, lib/wide_bvh.glsl),
 // uEnvTexels (samplerBuffer, RGBA32F), and buffers holding `TriangleAttr attrs[]`,
 // `MaterialGpu materials[]`, `EnvMapGpu envmaps[]`, every sampling distribution behind
 // `#define DIST_FETCH(i)` (lib/distribution.glsl), and `vec3 brdfTableFetch(uint)`
@@ -10,7 +11,7 @@
 // (SCENE_PARAM / SCENE_ARG).
 #ifndef SRBF_SCENE_GLSL
 #define SRBF_SCENE_GLSL
-#include "bvh.glsl"
+#include "wide_bvh.glsl"
 #include "common.glsl"
 #include "ray.glsl"
 #include "render_layout.glsl"
@@ -100,7 +101,7 @@ SRBF_FN bool occluded(SCENE_PARAM SurfacePoint s, vec3 wi) {
     shadow.dir = wi;
     shadow.tMin = 0.0f;
     shadow.tMax = 3.0e38f;
-    return traceBvh(SCENE_BVH shadow, true).prim != kNoHit;
+    return traceWideBvh(SCENE_BVH shadow, true).prim != kNoHit;
 }
 
 SRBF_END

@@ -20,6 +20,9 @@
 //   (bit i of imask) come first and own one unit, their node; a leaf child owns its triangles.
 //   Missing children own no units and have a point box.
 //
+// GLSL includers enable GL_KHR_shader_subgroup_vote (subgroupAll); on the CPU a subgroup is
+// one invocation.
+//
 // Data access is the binary layout's: BVH_NODE(i) and BVH_TRI(i) must both read the unit
 // array (GLSL: bind it to both uBvhNodes and uBvhTris; C++: BvhView{units, units}). A hit's
 // `slot` is its triangle's unit.
@@ -28,6 +31,10 @@
 #include "bvh.glsl"
 
 SRBF_BEGIN
+
+#ifdef __cplusplus
+inline bool subgroupAll(bool value) { return value; }
+#endif
 
 const uint kWideBvhWidth = 4u;
 const uint kWideBvhUnitTexels = 3u;
@@ -70,8 +77,8 @@ SRBF_FN void sortPair(INOUT(uint) a, INOUT(uint) b) {
 // visited next and the others pushed as one entry (one stack write per node; lavapipe scatters a
 // per-invocation array access lane by lane); the leaves hit are gathered into one unit range (from the
 // first hit leaf's first triangle to the last hit leaf's last: a leaf in between that was not
-// hit only costs its tests), and the inner loop runs until this lane has such a range, then one
-// loop tests all lanes' triangles together.
+// hit only costs its tests), and the inner loop runs until the lanes have such ranges (see the
+// break below), then one loop tests all lanes' triangles together.
 SRBF_FN Hit traceWideBvh(BVH_PARAM Ray ray, bool anyHit) {
     Hit hit;
     hit.t = ray.tMax;
@@ -85,8 +92,11 @@ SRBF_FN Hit traceWideBvh(BVH_PARAM Ray ray, bool anyHit) {
     uint sp = 0u;
     uint node = 0u;  // kBvhEmpty: traversal finished
     while (true) {
-        uint leafBegin = 0u;
-        uint leafEnd = 0u;
+        // Up to two leaf ranges wait for the triangle loop: this lane's first, and the next.
+        uint begin0 = 0u;
+        uint end0 = 0u;
+        uint begin1 = 0u;
+        uint end1 = 0u;
         while (node != kBvhEmpty) {
             uvec4 n0 = BVH_NODE(3u * node);
             uvec4 n1 = BVH_NODE(3u * node + 1u);
@@ -118,8 +128,15 @@ SRBF_FN Hit traceWideBvh(BVH_PARAM Ray ray, bool anyHit) {
             uint e3 = ends >> 24u;
             uint lo = (leaves & 1u) != 0u ? 0u : (leaves & 2u) != 0u ? e0 : (leaves & 4u) != 0u ? e1 : e2;
             uint hi = (leaves & 8u) != 0u ? e3 : (leaves & 4u) != 0u ? e2 : (leaves & 2u) != 0u ? e1 : e0;
-            leafBegin = base + lo;
-            leafEnd = leaves != 0u ? base + hi : leafBegin;
+            uint leafBegin = base + lo;
+            uint leafEnd = leaves != 0u ? base + hi : leafBegin;
+            if (begin0 < end0) {
+                begin1 = leafBegin;
+                end1 = leafEnd;
+            } else {
+                begin0 = leafBegin;
+                end0 = leafEnd;
+            }
             // Interior children hit, nearest first.
             uint k0 = wideChildKey(h0, imask, 0u, t0);
             uint k1 = wideChildKey(h1, imask, 1u, t1);
@@ -148,11 +165,15 @@ SRBF_FN Hit traceWideBvh(BVH_PARAM Ray ray, bool anyHit) {
             } else {
                 node = kBvhEmpty;
             }
-            if (leafBegin < leafEnd) break;  // triangles to test
+            // Speculative traversal (Aila and Laine 2009): a lane holding a leaf range goes on
+            // down the tree until every lane in the subgroup holds one, or it holds two.
+            if (begin1 < end1 || subgroupAll(begin0 < end0)) break;
         }
-        // The triangles of the leaves hit, all lanes together.
-        for (uint u = leafBegin; u < leafEnd; ++u) {
-            if (intersectSlot(BVH_ARG u, ray, sh, hit) && anyHit) return hit;
+        // The triangles of both ranges, all lanes together.
+        uint count0 = end0 - begin0;
+        uint count = count0 + (end1 - begin1);
+        for (uint k = 0u; k < count; ++k) {
+            if (intersectSlot(BVH_ARG (k < count0 ? begin0 + k : begin1 + k - count0), ray, sh, hit) && anyHit) return hit;
         }
         if (node == kBvhEmpty) break;
     }

@@ -65,7 +65,7 @@ PreparedScene prepareScene(const scene::Scene& scene, std::vector<io::Image>* en
     if (!(glm::length(view) > 0.0f) || !(glm::length(glm::cross(glm::normalize(view), scene.camera.up)) > 1e-6f))
         throw std::runtime_error(scene.file.string() + ": camera: eye equals target, or up is parallel to the view");
     const scene::Mesh& mesh = scene.mesh;
-    p.bvh = accel::buildBvh(mesh.positions, mesh.triangles);
+    p.bvh = accel::buildWideBvh(mesh.positions, mesh.triangles);
 
     p.attrs.resize(mesh.triangles.size());
     for (std::size_t i = 0; i < mesh.triangles.size(); ++i) {

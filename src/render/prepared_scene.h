@@ -14,7 +14,7 @@
 namespace srbf::render {
 
 struct PreparedScene {
-    accel::Bvh bvh;
+    accel::WideBvh bvh;
     std::vector<TriangleAttr> attrs;
     std::vector<MaterialGpu> materials;
     std::vector<glm::vec4> envTexels;  // as the kernels read them (half-rounded where envTexelsHalf)

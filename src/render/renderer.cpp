@@ -185,8 +185,7 @@ io::Image aovPreview(const io::Image& aov, std::uint32_t kind) {
 Renderer::Renderer(gpu::Context& context, const PreparedScene& scene)
     : context_(context),
       scene_(scene),
-      nodes_(texels(context, scene.bvh.nodes, VK_FORMAT_R32G32B32A32_UINT)),
-      tris_(texels(context, scene.bvh.tris, VK_FORMAT_R32G32B32A32_UINT)),
+      bvh_(texels(context, scene.bvh.units, VK_FORMAT_R32G32B32A32_UINT)),
       attrs_(storage(context, scene.attrs)),
       materials_(storage(context, scene.materials)),
       envTexels_(scene.envTexelsHalf ? texels(context, halfTexels(scene.envTexels), VK_FORMAT_R16G16B16A16_SFLOAT)
@@ -204,7 +203,7 @@ Renderer::Renderer(gpu::Context& context, const PreparedScene& scene)
         throw std::runtime_error("the scene's measured BRDF tables (" + std::to_string(scene.brdfTexels.size() / 3) +
                                  " cells, 1,458,000 per measured file) exceed this device's texel buffers (" +
                                  std::to_string(limit) + " elements)");
-    if (scene.bvh.tris.size() > limit || scene.bvh.nodes.size() > limit || scene.envTexels.size() > limit ||
+    if (scene.bvh.units.size() > limit || scene.envTexels.size() > limit ||
         2 * scene.lobes.size() > limit)
         throw std::runtime_error("scene too large for this device's texel buffers (" + std::to_string(limit) +
                                  " elements)");
@@ -257,8 +256,8 @@ double Renderer::renderPass(gpu::Buffer& accum, const RenderOptions& options, st
     if (progress_.size() != progressBytes) progress_ = gpu::Buffer(context_, progressBytes, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
     RenderPush pc = makeRenderPush(scene_, options, firstSample, samples);
     std::array<const gpu::Buffer*, kRenderBindings> buffers{};
-    buffers[kBindBvhNodes] = &nodes_;
-    buffers[kBindBvhTris] = &tris_;
+    buffers[kBindBvhNodes] = &bvh_;  // the wide layout's one unit array serves both (lib/wide_bvh.glsl)
+    buffers[kBindBvhTris] = &bvh_;
     buffers[kBindAttrs] = &attrs_;
     buffers[kBindMaterials] = &materials_;
     buffers[kBindEnvTexels] = &envTexels_;

@@ -73,7 +73,7 @@ public:
 private:
     gpu::Context& context_;
     const PreparedScene& scene_;
-    gpu::Buffer nodes_, tris_, attrs_, materials_, envTexels_, envmaps_, dist_, brdfTexels_, lobes_;
+    gpu::Buffer bvh_, attrs_, materials_, envTexels_, envmaps_, dist_, brdfTexels_, lobes_;
     gpu::Buffer progress_;    // render_body.glsl's Progress, sized to the camera at each pass
     std::uint32_t resumedDispatches_ = 0;  // since construction (RenderStats)
     // The render kernels (renderer.cpp's kernelFor slots), each created when a pass first needs it.
