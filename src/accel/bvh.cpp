@@ -164,7 +164,6 @@ private:
 
 std::uint32_t floatBits(float f) { return glm::floatBitsToUint(f); }
 
-
 // The binned-SAH tree over the triangles, as built: both layouts flatten it.
 struct Tree {
     std::vector<Prim> prims;  // in leaf order
@@ -356,11 +355,13 @@ WideBvh buildWideBvh(std::span<const vec3> positions, std::span<const uvec3> tri
     };
     std::vector<Pending> order;
     std::vector<Children> children;  // per wide node, in `order`
+    std::vector<std::size_t> firstChild;  // per wide node: where in `order` its interior children start
     bvh.units.assign(kWideBvhUnitTexels, uvec4(0u));  // the root
     order.push_back({nodes.empty() ? -1 : 0, 0u});
     for (std::size_t k = 0; k < order.size(); ++k) {
         const Children c = order[k].build >= 0 ? collapse(order[k].build) : Children{-1, -1, -1, -1};
         children.push_back(c);
+        firstChild.push_back(order.size());
         const std::uint32_t base = std::uint32_t(bvh.units.size() / kWideBvhUnitTexels);
         Box box;
         std::uint32_t imask = 0, ends = 0, end = 0;
@@ -413,21 +414,11 @@ WideBvh buildWideBvh(std::span<const vec3> positions, std::span<const uvec3> tri
     // The deepest stack traversal can need: a node with two or more interior children pushes
     // one entry above the stack it was entered with. Children come after their parent.
     std::vector<std::uint32_t> need(order.size(), 0);
-    {
-        std::vector<std::pair<std::uint32_t, std::uint32_t>> unitToWide(order.size());
-        for (std::size_t k = 0; k < order.size(); ++k) unitToWide[k] = {order[k].unit, std::uint32_t(k)};
-        std::sort(unitToWide.begin(), unitToWide.end());
-        auto wideOf = [&](std::uint32_t unit) {
-            return std::lower_bound(unitToWide.begin(), unitToWide.end(), std::make_pair(unit, 0u))->second;
-        };
-        for (std::size_t k = order.size(); k-- > 0;) {
-            const uvec4* texel = &bvh.units[std::size_t(order[k].unit) * kWideBvhUnitTexels];
-            const std::uint32_t imask = texel[0].w >> 24;
-            std::uint32_t inner = 0, deepest = 0;
-            for (std::uint32_t i = 0; i < kWideBvhWidth; ++i)
-                if ((imask >> i) & 1u) deepest = std::max(deepest, need[wideOf(texel[1].x + inner++)]);
-            need[k] = (inner > 1 ? 1 : 0) + deepest;
-        }
+    for (std::size_t k = order.size(); k-- > 0;) {
+        std::uint32_t inner = 0, deepest = 0;
+        for (std::int32_t id : children[k])
+            if (id >= 0 && !nodes[std::size_t(id)].leaf()) deepest = std::max(deepest, need[firstChild[k] + inner++]);
+        need[k] = (inner > 1 ? 1 : 0) + deepest;
     }
     if (need[0] > kBvhStackSize)
         throw std::runtime_error("BVH: wide traversal would need " + std::to_string(need[0]) + " stack entries (at most " +
