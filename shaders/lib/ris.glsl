@@ -136,8 +136,7 @@ SRBF_FN vec3 risSample(SCENE_PARAM RisShading r, uint envCount, uint candidates,
     }
     if (!(res.weightSum > 0.0f)) return vec3(0.0f);
     vec3 result = risContribution(SCENE_ARG r, res.wi, res.value, res.target, res.weightSum);
-    // The same candidate picked twice (its direction decides its contribution) needs no second ray.
-    if (picks < 2u || (all(equal(res.wi2, res.wi)) && res.target2 == res.target)) return result;
+    if (picks < 2u) return result;
     return 0.5f * (result + risContribution(SCENE_ARG r, res.wi2, res.value2, res.target2, res.weightSum));
 }
 
