@@ -254,7 +254,7 @@ void addBenchMethods(CLI::App& app) {
         std::string spp = "16,64";
         std::string reference, saveReference, csv, json, images;
         double scale = 0.5, timeMs = 0.0;
-        std::uint32_t seeds = 3, referenceSpp = 2048, sppPerPass = 4;
+        std::uint32_t seeds = 3, referenceSpp = 2048, sppPerPass = render::RenderOptions{}.sppPerPass;
     };
     auto args = std::make_shared<Args>();
     CLI::App* cmd = bench.add_subcommand("methods", "Speed against error of every estimator: spp levels, equal time, seeds");

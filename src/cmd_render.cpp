@@ -91,7 +91,7 @@ void addRender(CLI::App& app) {
     struct Args {
         RenderArgs common;
         std::string out, png, resume, samples;
-        std::uint32_t spp = 64, sppPerPass = 4;
+        std::uint32_t spp = 64, sppPerPass = render::RenderOptions{}.sppPerPass;
         std::vector<std::uint32_t> crop;
         std::vector<std::string> aovs;
         double timeSeconds = 0.0;

@@ -583,11 +583,11 @@ TEST(Cli, ResumedRenderIsBitIdenticalToAnUninterruptedOne) {
     const fs::path scene = writeScene(dir);
     Result r = runSrbf({"render", scene.string(), "--spp", "32", "--out", (dir / "full.exr").string()}, dir);
     ASSERT_EQ(r.rc, 0) << r.err;
-    // Stopped after its first pass (4 spp), then continued into the same file.
+    // Stopped after its first pass (16 spp, the default pass), then continued into the same file.
     const fs::path part = dir / "part.exr";
     r = runSrbf({"render", scene.string(), "--spp", "32", "--time", "0.001", "--out", part.string()}, dir);
     ASSERT_EQ(r.rc, 0) << r.err;
-    EXPECT_EQ(srbf::io::readImage(part).metadataValue("srbf:spp"), "4");
+    EXPECT_EQ(srbf::io::readImage(part).metadataValue("srbf:spp"), "16");
     r = runSrbf({"render", scene.string(), "--spp", "32", "--resume", part.string(), "--out", part.string()}, dir);
     ASSERT_EQ(r.rc, 0) << r.err;
     const Image full = srbf::io::readImage(dir / "full.exr"), resumed = srbf::io::readImage(part);
@@ -672,9 +672,12 @@ TEST(Cli, ShardsMergeBitIdenticalToOneRender) {
 TEST(Cli, CropEqualsTheSamePixelsOfTheWholeRender) {
     const fs::path dir = scratch();
     const fs::path scene = writeScene(dir);  // 24 x 16
-    Result r = runSrbf({"render", scene.string(), "--spp", "8", "--out", (dir / "whole.exr").string()}, dir);
+    // Passes of 4, as the crop's shards below: sums are bit-identical at equal pass size.
+    Result r = runSrbf({"render", scene.string(), "--spp", "8", "--spp-per-pass", "4", "--out", (dir / "whole.exr").string()}, dir);
     ASSERT_EQ(r.rc, 0) << r.err;
-    r = runSrbf({"render", scene.string(), "--spp", "8", "--crop", "5", "3", "19", "12", "--out", (dir / "crop.exr").string()}, dir);
+    r = runSrbf({"render", scene.string(), "--spp", "8", "--spp-per-pass", "4", "--crop", "5", "3", "19", "12", "--out",
+                 (dir / "crop.exr").string()},
+                dir);
     ASSERT_EQ(r.rc, 0) << r.err;
     const Image whole = srbf::io::readImage(dir / "whole.exr"), crop = srbf::io::readImage(dir / "crop.exr");
     ASSERT_EQ(crop.width, 14);
@@ -689,7 +692,7 @@ TEST(Cli, CropEqualsTheSamePixelsOfTheWholeRender) {
             ASSERT_EQ(std::memcmp(crop.texel(x, y), whole.texel(x + 5, y + 3), 3 * sizeof(float)), 0) << x << ", " << y;
     // Shards of a crop merge into the crop, in its place.
     for (const char* range : {"0:4", "4:8"}) {
-        r = runSrbf({"render", scene.string(), "--samples", range, "--crop", "5", "3", "19", "12", "--no-png", "--out",
+        r = runSrbf({"render", scene.string(), "--samples", range, "--spp-per-pass", "4", "--crop", "5", "3", "19", "12", "--no-png", "--out",
                      (dir / (std::string("crop_") + range[0] + ".exr")).string()},
                     dir);
         ASSERT_EQ(r.rc, 0) << r.err;

@@ -40,7 +40,9 @@ struct RenderOptions {
     std::uint32_t method = kMethodMis;
     std::uint32_t aov = kAovNone;
     std::uint32_t spp = 16;
-    std::uint32_t sppPerPass = 4;  // samples per dispatch; keeps each dispatch short
+    // Samples per dispatch: larger passes render faster on lavapipe (README), smaller ones give
+    // finer steps of progress, --time and resume.
+    std::uint32_t sppPerPass = 16;
     std::uint32_t seed = 0;
     std::uint32_t sampler = kSamplerSobol;  // kSampler* (rng.glsl)
     double gpuBudgetMs = 0.0;      // > 0: passes until their GPU time reaches this (at least one), not spp
