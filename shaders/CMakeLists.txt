@@ -3,6 +3,7 @@ srbf_add_shaders(srbf_kernels
   test_texel.comp
   test_rgl.comp
   trace_rays.comp
+  trace_rays_wide.comp
   render.comp
   render_srbf.comp
   render_cosine.comp
