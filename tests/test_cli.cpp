@@ -23,6 +23,7 @@
 
 #include "cli_util.h"
 #include "io/image.h"
+#include "rgl_util.h"
 
 namespace fs = std::filesystem;
 using srbf::io::Image;
@@ -294,6 +295,50 @@ TEST(Cli, RenderWritesExrAndPng) {
         EXPECT_EQ(img.width, 24);
         EXPECT_EQ(img.height, 16);
         EXPECT_TRUE(fs::exists(fs::path(out).replace_extension(".png")));
+    }
+}
+
+TEST(Cli, TheRglDragonSceneRendersWithEveryMethod) {
+    // scenes/dragon_rgl.json (the dragon as a gzipped PLY in an RGL material, beside a Cornell
+    // sphere) with the test's own RGL file (rgl_util.h's GGX model) for the felt, which is not
+    // bundled: every method, the product sampler's two techniques included, renders finite
+    // images; those that sample the map agree with mis's image mean within 1% at 16 spp (they
+    // are within 0.15%). cosine and brdf find Grace's small lamps by chance (5-17% off at 16
+    // spp): finite only; the estimator tests check them for bias.
+    const fs::path dir = scratch(), scenes(SRBF_SCENES);
+    writeText(dir / "ggx_rgb.bsdf", srbf::test::tensorFile(srbf::test::ggxShapedLuminanceFields()));
+    std::string text = readText(scenes / "dragon_rgl.json");
+    for (const std::string folder : {"envmaps/", "meshes/", "brdf/garnet"})
+        text = std::regex_replace(text, std::regex("\"" + folder), "\"" + (scenes / folder).string());
+    text = std::regex_replace(text, std::regex("brdf/acrylic_felt_green_rgb\\.bsdf"), (dir / "ggx_rgb.bsdf").string());
+    ASSERT_NE(text.find("dragon_res4.ply.gz"), std::string::npos);
+    writeText(dir / "scene.json", text);
+    const std::vector<std::vector<std::string>> methods = {
+        {"mis"}, {"cosine"}, {"env"}, {"brdf"}, {"mis", "--mis-compensation"}, {"ris"}, {"brdf-srbf"}, {"oracle"},
+        {"srbf"}, {"srbf", "--srbf-technique", "products"}};
+    double misMean = 0.0;
+    for (const auto& m : methods) {
+        std::vector<std::string> args = {"render", (dir / "scene.json").string(), "--method"};
+        args.insert(args.end(), m.begin(), m.end());
+        const fs::path out = dir / "out.exr";
+        for (const char* a : {"--spp", "16", "--env-lobes", "8", "--brdf-lobes", "2", "--brdf-bins", "4", "--no-png"})
+            args.push_back(a);
+        args.insert(args.end(), {"--cache", (dir / "cache").string(), "--out", out.string()});
+        const Result r = runSrbf(args, dir);
+        ASSERT_EQ(r.rc, 0) << m[0] << ": " << r.err;
+        EXPECT_NE(r.out.find("RGL warps"), std::string::npos) << r.out;
+        const Image img = srbf::io::readImage(out);
+        double sum = 0.0;
+        for (float v : img.rgb) {
+            ASSERT_TRUE(std::isfinite(v) && v >= 0.0f) << m[0];
+            sum += v;
+        }
+        const double mean = sum / double(img.rgb.size());
+        if (misMean == 0.0) misMean = mean;
+        std::printf("%s%s: image mean %.5f (mis %.5f)\n", m[0].c_str(), m.size() > 1 ? " (option)" : "", mean, misMean);
+        if (m[0] != "cosine" && m[0] != "brdf") {
+            EXPECT_NEAR(mean, misMean, 0.01 * misMean) << m[0];
+        }
     }
 }
 
