@@ -299,7 +299,7 @@ TEST(Cli, RenderWritesExrAndPng) {
 }
 
 TEST(Cli, TheRglDragonSceneRendersWithEveryMethod) {
-    // scenes/dragon_rgl.json (the dragon as a gzipped PLY in an RGL material, beside a Cornell
+    // scenes/rgl/dragon_rgl.json (the dragon as a gzipped PLY in an RGL material, beside a Cornell
     // sphere) with the test's own RGL file (rgl_util.h's GGX model) for the felt, which is not
     // bundled: every method, the product sampler's two techniques included, renders finite
     // images; those that sample the map agree with mis's image mean within 1% at 16 spp (they
@@ -307,10 +307,9 @@ TEST(Cli, TheRglDragonSceneRendersWithEveryMethod) {
     // spp): finite only; the estimator tests check them for bias.
     const fs::path dir = scratch(), scenes(SRBF_SCENES);
     writeText(dir / "ggx_rgb.bsdf", srbf::test::tensorFile(srbf::test::ggxShapedLuminanceFields()));
-    std::string text = readText(scenes / "dragon_rgl.json");
-    for (const std::string folder : {"envmaps/", "meshes/", "brdf/garnet"})
-        text = std::regex_replace(text, std::regex("\"" + folder), "\"" + (scenes / folder).string());
-    text = std::regex_replace(text, std::regex("brdf/acrylic_felt_green_rgb\\.bsdf"), (dir / "ggx_rgb.bsdf").string());
+    std::string text = readText(scenes / "rgl" / "dragon_rgl.json");
+    text = std::regex_replace(text, std::regex("\"\\.\\./"), "\"" + scenes.string() + "/");
+    text = std::regex_replace(text, std::regex("acrylic_felt_green_rgb\\.bsdf"), (dir / "ggx_rgb.bsdf").string());
     ASSERT_NE(text.find("dragon_res4.ply.gz"), std::string::npos);
     writeText(dir / "scene.json", text);
     const std::vector<std::vector<std::string>> methods = {
