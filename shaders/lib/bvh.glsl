@@ -51,6 +51,16 @@ struct Hit {
     uint slot;  // the triangle's place in the BVH's triangle array (its vertices: BVH_TRI(3 slot + k))
 };
 
+// No hit yet, up to tMax: where both traversals start.
+SRBF_FN Hit missUpTo(float tMax) {
+    Hit hit;
+    hit.t = tMax;
+    hit.prim = kNoHit;
+    hit.bary = vec2(0.0f);
+    hit.slot = 0u;
+    return hit;
+}
+
 // Slab test of the box [lo, hi] against the ray for t in [tMin, tMax]; tNear out. The far
 // distance is scaled up by 1 + 2 gamma(3) so that rounding never culls a box the ray
 // touches (Ize, "Robust BVH Ray Traversal", JCGT 2013).
@@ -100,11 +110,7 @@ SRBF_FN bool intersectSlot(BVH_PARAM uint j, INOUT(Ray) ray, RayShear sh, INOUT(
 // leaves together, instead of a triangle pass after every node; and the node step picks the
 // next node with selects rather than branches.
 SRBF_FN Hit traceBvh(BVH_PARAM Ray ray, bool anyHit) {
-    Hit hit;
-    hit.t = ray.tMax;
-    hit.prim = kNoHit;
-    hit.bary = vec2(0.0f);
-    hit.slot = 0u;
+    Hit hit = missUpTo(ray.tMax);
     RayShear sh = makeRayShear(ray.dir);
     vec3 invDir = safeInverse(ray.dir);
     uint stack[kBvhStackSize];

@@ -80,11 +80,7 @@ SRBF_FN void sortPair(INOUT(uint) a, INOUT(uint) b) {
 // hit only costs its tests), and the inner loop runs until the lanes have such ranges (see the
 // break below), then one loop tests all lanes' triangles together.
 SRBF_FN Hit traceWideBvh(BVH_PARAM Ray ray, bool anyHit) {
-    Hit hit;
-    hit.t = ray.tMax;
-    hit.prim = kNoHit;
-    hit.bary = vec2(0.0f);
-    hit.slot = 0u;
+    Hit hit = missUpTo(ray.tMax);
     RayShear sh = makeRayShear(ray.dir);
     vec3 invDir = safeInverse(ray.dir);
     bvec3 negDir = lessThan(invDir, vec3(0.0f));
