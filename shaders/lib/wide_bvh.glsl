@@ -40,8 +40,9 @@ const uint kWideBvhWidth = 4u;
 const uint kWideBvhUnitTexels = 3u;
 const uint kWideBvhNoChild = 0xffffffffu;  // sort key of a child that is not an interior node hit
 // A stack entry holds the interior children of one node still to visit: base << 8 | count << 6
-// | their slots, two bits each from bit 0, nearest first (count 1..3). Hence units below 2^24
-// (the builder checks) and at most one entry per node on the path from the root.
+// | their slots, two bits each from bit 0, nearest first (count 1..3); for any-hit rays, which
+// need no order, base << 8 | a mask of them. Hence units below 2^24 (the builder checks) and at
+// most one entry per node on the path from the root.
 const uint kWideBvhMaxUnits = 1u << 24u;
 
 // Child i's slab test, its box decoded from the node's bytes with integer operations:
@@ -73,8 +74,8 @@ SRBF_FN void sortPair(INOUT(uint) a, INOUT(uint) b) {
 //
 // Shaped for lavapipe as traceBvh is (8 invocations per SIMD program, both sides of every `if`
 // executed under a mask): the four child boxes are tested unconditionally, in straight-line
-// code; the interior children hit are ordered by a sorting network on packed keys, the nearest
-// visited next and the others pushed as one entry (one stack write per node; lavapipe scatters a
+// code; the interior children hit are ordered by a sorting network on packed keys (any hit: not
+// ordered, a mask), the nearest visited next and the others pushed as one entry (one stack write per node; lavapipe scatters a
 // per-invocation array access lane by lane); the leaves hit are gathered into one unit range (from the
 // first hit leaf's first triangle to the last hit leaf's last: a leaf in between that was not
 // hit only costs its tests), and the inner loop runs until the lanes have such ranges (see the
@@ -116,8 +117,8 @@ SRBF_FN Hit traceWideBvh(BVH_PARAM Ray ray, bool anyHit) {
             bool h2 = hitQuantizedBox(qNear, qFar, 16u, a, b, ray.tMin, ray.tMax, t2);
             bool h3 = hitQuantizedBox(qNear, qFar, 24u, a, b, ray.tMin, ray.tMax, t3);
             // Leaves hit: the smallest begin and the largest end among them (begin_i = end_(i-1)).
-            uint leaves = (h0 ? 1u : 0u) | (h1 ? 2u : 0u) | (h2 ? 4u : 0u) | (h3 ? 8u : 0u);
-            leaves &= ~imask;
+            uint hits = (h0 ? 1u : 0u) | (h1 ? 2u : 0u) | (h2 ? 4u : 0u) | (h3 ? 8u : 0u);
+            uint leaves = hits & ~imask;
             uint e0 = ends & 0xffu;
             uint e1 = (ends >> 8u) & 0xffu;
             uint e2 = (ends >> 16u) & 0xffu;
@@ -133,33 +134,53 @@ SRBF_FN Hit traceWideBvh(BVH_PARAM Ray ray, bool anyHit) {
                 begin0 = leafBegin;
                 end0 = leafEnd;
             }
-            // Interior children hit, nearest first.
-            uint k0 = wideChildKey(h0, imask, 0u, t0);
-            uint k1 = wideChildKey(h1, imask, 1u, t1);
-            uint k2 = wideChildKey(h2, imask, 2u, t2);
-            uint k3 = wideChildKey(h3, imask, 3u, t3);
-            sortPair(k0, k1);
-            sortPair(k2, k3);
-            sortPair(k0, k2);
-            sortPair(k1, k3);
-            sortPair(k1, k2);
-            // The nearest is next; the others go on the stack as one entry.
-            uint rest = (k1 & 3u) | ((k2 & 3u) << 2u) | ((k3 & 3u) << 4u);
-            uint pushed = (k1 != kWideBvhNoChild ? 1u : 0u) + (k2 != kWideBvhNoChild ? 1u : 0u) +
-                          (k3 != kWideBvhNoChild ? 1u : 0u);
-            if (pushed != 0u) stack[sp++] = (base << 8u) | (pushed << 6u) | rest;
-            if (k0 != kWideBvhNoChild) {
-                node = base + (k0 & 3u);
-            } else if (sp > 0u) {
-                uint e = stack[sp - 1u];
-                node = (e >> 8u) + (e & 3u);
-                uint left = ((e >> 6u) & 3u) - 1u;
-                if (left != 0u)
-                    stack[sp - 1u] = (e & 0xffffff00u) | (left << 6u) | ((e & 0x3fu) >> 2u);
-                else
-                    --sp;
+            if (anyHit) {
+                // Any hit needs no order: the interior children hit as a mask, the lowest next,
+                // the others pushed as one entry (base << 8 | mask).
+                uint inner = hits & imask;
+                uint rest = inner & (inner - 1u);
+                if (rest != 0u) stack[sp++] = (base << 8u) | rest;
+                if (inner != 0u) {
+                    node = base + uint(findLSB(inner));
+                } else if (sp > 0u) {
+                    uint e = stack[sp - 1u];
+                    node = (e >> 8u) + uint(findLSB(e & 0xfu));
+                    if ((e & (e - 1u) & 0xfu) != 0u)
+                        stack[sp - 1u] = e & (e - 1u);
+                    else
+                        --sp;
+                } else {
+                    node = kBvhEmpty;
+                }
             } else {
-                node = kBvhEmpty;
+                // Interior children hit, nearest first.
+                uint k0 = wideChildKey(h0, imask, 0u, t0);
+                uint k1 = wideChildKey(h1, imask, 1u, t1);
+                uint k2 = wideChildKey(h2, imask, 2u, t2);
+                uint k3 = wideChildKey(h3, imask, 3u, t3);
+                sortPair(k0, k1);
+                sortPair(k2, k3);
+                sortPair(k0, k2);
+                sortPair(k1, k3);
+                sortPair(k1, k2);
+                // The nearest is next; the others go on the stack as one entry.
+                uint rest = (k1 & 3u) | ((k2 & 3u) << 2u) | ((k3 & 3u) << 4u);
+                uint pushed = (k1 != kWideBvhNoChild ? 1u : 0u) + (k2 != kWideBvhNoChild ? 1u : 0u) +
+                              (k3 != kWideBvhNoChild ? 1u : 0u);
+                if (pushed != 0u) stack[sp++] = (base << 8u) | (pushed << 6u) | rest;
+                if (k0 != kWideBvhNoChild) {
+                    node = base + (k0 & 3u);
+                } else if (sp > 0u) {
+                    uint e = stack[sp - 1u];
+                    node = (e >> 8u) + (e & 3u);
+                    uint left = ((e >> 6u) & 3u) - 1u;
+                    if (left != 0u)
+                        stack[sp - 1u] = (e & 0xffffff00u) | (left << 6u) | ((e & 0x3fu) >> 2u);
+                    else
+                        --sp;
+                } else {
+                    node = kBvhEmpty;
+                }
             }
             // Speculative traversal (Aila and Laine 2009): a lane holding a leaf range goes on
             // down the tree until every lane in the subgroup holds one, or it holds two.
