@@ -468,6 +468,8 @@ TEST(SceneErrors, MissingFile) {
     s = validScene();
     s["materials"]["paint"]["file"] = "gone.brdf";
     expectError("missing_brdf", s, "materials.paint.file", "gone.brdf");
+    s["materials"]["paint"]["file"] = "felt_rgb.bsdf";  // and where RGL files come from
+    expectError("missing_rgl", s, "materials.paint.file", "felt_rgb.bsdf: no such file (RGL material database files: https://rgl.epfl.ch/materials)");
     s = validScene();
     s["envmaps"][0]["file"] = ".";  // a directory is not a file
     expectError("env_directory", s, "envmaps[0].file", "a directory, not a file");

@@ -275,7 +275,11 @@ private:
         if (s.empty()) fail(path, "empty file name");
         if (s.find('\0') != std::string::npos) fail(path, "file name with a NUL character");
         const fs::path p = fs::path(s).is_absolute() ? fs::path(s) : (dir_ / s).lexically_normal();
-        if (const std::string problem = io::inputFileProblem(p); !problem.empty()) fail(path, p.string() + ": " + problem);
+        if (const std::string problem = io::inputFileProblem(p); !problem.empty()) {
+            // RGL files cannot be bundled with scenes (their licence): say where they come from.
+            const bool rgl = problem == "no such file" && p.extension() == ".bsdf";
+            fail(path, p.string() + ": " + problem + (rgl ? " (RGL material database files: https://rgl.epfl.ch/materials)" : ""));
+        }
         inputs_.push_back(p);
         return p;
     }
