@@ -119,10 +119,6 @@ inline std::vector<TensorField> ggxModelFields() {
             bytes("jacobian", std::string("\x01", 1))};
 }
 
-}  // namespace srbf::test
-
-namespace srbf::test {
-
 // The GGX model's fields with a luminance warp that is not uniform (a positive ramp in both
 // coordinates, different for each theta_i), so that tests of the sampling warps exercise the
 // luminance warp and its interpolation between theta_i. f no longer depends on it.

@@ -102,14 +102,16 @@ PreparedScene prepareScene(const scene::Scene& scene, std::vector<io::Image>* en
             table.lookup = options.brdfLookup;
             const std::uint32_t base = std::uint32_t(p.brdfTexels.size() / 3);
             p.brdfTexels.insert(p.brdfTexels.end(), table.rgb.begin(), table.rgb.end());
-            const std::size_t sizeBefore = (rgl ? p.rgl : p.dist).size();
+            std::string sampling;  // what the material samples through, and its size
             if (rgl) {
                 g.kind = kMaterialRgl;
                 g.rglOffset = appendRglWarps(*rglBsdf, m.file, p.rgl);
+                sampling = "RGL warps " + mebibytes(std::uint64_t(p.rgl.size() - g.rglOffset) * 4);
             } else {
                 g.kind = kMaterialMeasured;
                 g.distOffset = std::uint32_t(p.dist.size());
                 g.distLength = appendBrdfSamplingDistributions(table, p.dist);
+                sampling = "sampling distributions " + mebibytes(std::uint64_t(p.dist.size() - g.distOffset) * 4);
             }
             g.nThetaH = table.nThetaH;
             g.nThetaD = table.nThetaD;
@@ -117,10 +119,9 @@ PreparedScene prepareScene(const scene::Scene& scene, std::vector<io::Image>* en
             g.firstTexel = base;
             g.brdfLookup = table.lookup;
             loaded.emplace_back(&m, g);
-            std::printf("material %s: %s, table %ux%ux%u (%s), %s %s\n", m.name.c_str(),
-                        m.file.string().c_str(), table.nThetaH, table.nThetaD, table.nPhiD,
-                        mebibytes(std::uint64_t(table.rgb.size() / 3) * 16).c_str(), rgl ? "RGL warps" : "sampling distributions",
-                        mebibytes(std::uint64_t((rgl ? p.rgl : p.dist).size() - sizeBefore) * 4).c_str());
+            std::printf("material %s: %s, table %ux%ux%u (%s), %s\n", m.name.c_str(), m.file.string().c_str(),
+                        table.nThetaH, table.nThetaD, table.nPhiD,
+                        mebibytes(std::uint64_t(table.rgb.size() / 3) * 16).c_str(), sampling.c_str());
         }
         p.materials.push_back(g);
     }
