@@ -25,8 +25,9 @@ void addRenderArgs(CLI::App* cmd, RenderArgs& args, bool withMethod) {
                   "mis, brdf-srbf, ris: draw env samples from max(0, L - mean L) (Karlik et al. 2019, as pbrt-v4), "
                   "leaving dim light to BRDF sampling");
     cmd->add_option("--sampler", args.sampler,
-                    "Where each sample's uniforms come from: sobol (Owen-scrambled Sobol', padded per dimension) or "
-                    "independent (hashed, uncorrelated)")
+                    "Where each sample's uniforms come from: sobol-joint (Owen-scrambled Sobol', the pixel position "
+                    "stratified jointly with the env and BRDF directions, the rest padded per dimension), sobol (padded "
+                    "per dimension) or independent (hashed, uncorrelated)")
         ->capture_default_str();
     cmd->add_option("--seed", args.seed, "Random seed")->capture_default_str();
     cmd->add_option("--candidates", args.candidates, "ris, srbf (ris technique): candidates per sample (K, even)")

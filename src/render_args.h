@@ -15,7 +15,7 @@
 namespace srbf::cli {
 
 struct RenderArgs {
-    std::string scene, method = "mis", heuristic = "power", sampler = "sobol", aov = "none", device, cache;
+    std::string scene, method = "mis", heuristic = "power", sampler = "sobol-joint", aov = "none", device, cache;
     std::string srbfTechnique = "ris", risTarget = "true", srbfTarget = "true", srbfProposal = "srbf", srbfBroad = "mis";
     std::uint32_t seed = 0, keep = 8, candidates = kRisDefaultCandidates, oracleCandidates = kOracleCandidates;
     std::uint32_t risPicks = 1, srbfPicks = kSrbfPicks;

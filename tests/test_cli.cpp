@@ -288,7 +288,10 @@ TEST(Cli, RenderWritesExrAndPng) {
     for (const char* method : {"cosine", "env", "brdf", "mis", "ris", "oracle"}) {
         const fs::path out = dir / "out" / (std::string(method) + ".exr");
         const Result r = runSrbf({"render", scene.string(), "--out", out.string(), "--spp", "2", "--method", method,
-                                  "--sampler", method == std::string("mis") ? "independent" : "sobol", "--validate"},
+                                  "--sampler", method == std::string("mis")   ? "independent"
+                                              : method == std::string("env") ? "sobol"
+                                                                             : "sobol-joint",
+                                  "--validate"},
                                  dir);
         ASSERT_EQ(r.rc, 0) << r.err;
         const Image img = srbf::io::readImage(out);
@@ -591,7 +594,7 @@ TEST(Cli, TimeBudgetAndInterruptionWriteWhatWasRenderedMarkedPartial) {
     EXPECT_EQ(img.metadataValue("srbf:partial"), "yes");
     EXPECT_EQ(img.metadataValue("srbf:spp_requested"), huge);
     EXPECT_EQ(img.metadataValue("srbf:method"), "mis");
-    EXPECT_EQ(img.metadataValue("srbf:sampler"), "sobol");
+    EXPECT_EQ(img.metadataValue("srbf:sampler"), "sobol-joint");
     EXPECT_NE(r.out.find(std::to_string(spp) + " spp of " + huge), std::string::npos) << r.out;
     // SIGINT while rendering: the image so far, exit 130; a complete render is not partial.
     const fs::path out = dir / "i.exr", log = dir / "i.log";

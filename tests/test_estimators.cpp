@@ -173,7 +173,7 @@ void checkUnbiased(const std::vector<io::Image>& images, const std::vector<scene
     double ref[3];
     for (int c = 0; c < 3; ++c) ref[c] = reference(images, refs, n, view, f, c);
     std::printf("reference radiance (%.5f, %.5f, %.5f)\n", ref[0], ref[1], ref[2]);
-    for (const std::uint32_t sampler : {kSamplerIndependent, kSamplerSobol})
+    for (const std::uint32_t sampler : {kSamplerIndependent, kSamplerSobol, kSamplerSobolJoint})
     for (const Case& k : cases) {
         render::RenderOptions options{.method = k.method, .spp = k.spp, .sppPerPass = 16, .seed = 7, .sampler = sampler,
                                       .heuristic = k.heuristic, .misCompensation = k.misCompensation,
@@ -196,7 +196,9 @@ void checkUnbiased(const std::vector<io::Image>& images, const std::vector<scene
             // Slack for fp32 accumulation and the reference's quadrature (both ~1e-6 relative).
             const double slack = 1e-5 * ref[c];
             const double z = std::max(0.0, std::abs(mean - ref[c]) - slack) / std::max(se, 1e-300);
-            const char* samplerName = sampler == kSamplerSobol ? "sobol" : "independent";
+            const char* samplerName = sampler == kSamplerSobolJoint ? "sobol-joint"
+                                      : sampler == kSamplerSobol    ? "sobol"
+                                                                    : "independent";
             std::printf("  %-16s %-11s channel %d: mean %.5f, standard error %.2e (%.3f%% of the value), |z| = %.2f\n",
                         k.name, samplerName, c, mean, se, 100.0 * se / ref[c], z);
             EXPECT_LE(std::abs(z), 4.0) << k.name << " (" << samplerName << ") channel " << c;

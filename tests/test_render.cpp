@@ -154,7 +154,7 @@ TEST_F(RenderTest, GpuMatchesCpuReference) {
         std::uint32_t method, srbfTechnique = kSrbfRis, target = kRisTargetTrue, proposal = kRisProposalSrbf;
         bool compensation = false;
         std::uint32_t picks = 0;  // 0: the methods' defaults
-        std::uint32_t sampler = kSamplerSobol;
+        std::uint32_t sampler = kSamplerSobolJoint;
     };
     for (const Case tc : {Case{kMethodCosine}, Case{kMethodEnv}, Case{kMethodBrdf}, Case{kMethodMis},
                           Case{kMethodMis, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, true}, Case{kMethodRis},
@@ -163,7 +163,9 @@ TEST_F(RenderTest, GpuMatchesCpuReference) {
                           Case{kMethodRis, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, false, 2},
                           Case{kMethodSrbf, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, false, 1}, Case{kMethodSrbf, kSrbfProducts},
                           Case{kMethodBrdfSrbf},
-                          Case{kMethodMis, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, false, 0, kSamplerIndependent}}) {
+                          Case{kMethodMis, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, false, 0, kSamplerIndependent},
+                          Case{kMethodMis, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, false, 0, kSamplerSobol},
+                          Case{kMethodSrbf, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, false, 0, kSamplerSobol}}) {
         const std::uint32_t method = tc.method;
         render::RenderOptions options{.method = method, .aov = kAovNone, .spp = spp, .sppPerPass = 2, .sampler = tc.sampler,
                                       .misCompensation = tc.compensation, .srbfTechnique = tc.srbfTechnique,

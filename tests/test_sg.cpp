@@ -16,6 +16,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <functional>
 #include <limits>
 #include <random>
 #include <string>
@@ -1031,6 +1032,103 @@ TEST(Sobol, ChoicesMadeWithThePointLeaveEachOutcomeANet) {
     EXPECT_LT(separateNets, separateChecked / 2);
 }
 
+TEST(Sobol, Dimensions2And3MatchJoeKuo) {
+    // The direction numbers built from Joe and Kuo's table (new-joe-kuo-6.21201, its dimensions
+    // 3 and 4: s = 2, a = 1, m = 1 3 and s = 3, a = 1, m = 1 3 1) by the textbook recurrence on the
+    // integers m_k, independent of sobol23's recurrence on the 32-bit fractions.
+    auto directions = [](int s, uint32_t a, std::vector<uint32_t> m) {
+        for (int k = s; k < 32; ++k) {
+            uint32_t mk = m[k - s] ^ (m[k - s] << s);
+            for (int i = 1; i < s; ++i)
+                if ((a >> (s - 1 - i)) & 1u) mk ^= m[k - i] << i;
+            m.push_back(mk);
+        }
+        std::vector<uint32_t> v(32);
+        for (int k = 0; k < 32; ++k) v[k] = m[k] << (31 - k);
+        return v;
+    };
+    const std::vector<uint32_t> v2 = directions(2, 1u, {1u, 3u}), v3 = directions(3, 1u, {1u, 3u, 1u});
+    auto byDirections = [](const std::vector<uint32_t>& v, uint32_t i) {
+        uint32_t x = 0;
+        for (int k = 0; k < 32; ++k)
+            if ((i >> k) & 1u) x ^= v[k];
+        return x;
+    };
+    for (uint32_t i = 0; i < (1u << 16); ++i) {
+        const uint32_t k = i * 40503u ^ (i << 16);
+        const srbf::uvec2 x = srbf::sobol23(k);
+        ASSERT_EQ(x.x, byDirections(v2, k)) << k;
+        ASSERT_EQ(x.y, byDirections(v3, k)) << k;
+    }
+    // Points n = 5, 100, 1023 of SciPy 1.10's unscrambled Sobol' (Gray-code order, so index
+    // n ^ (n >> 1) here), dimensions 2 and 3, times 2^32.
+    const uint32_t scipy[][3] = {{5u, 536870912u, 1610612736u}, {100u, 3321888768u, 3120562176u},
+                                 {1023u, 2629828608u, 624951296u}};
+    for (const auto& p : scipy) {
+        const srbf::uvec2 x = srbf::sobol23(p[0] ^ (p[0] >> 1));
+        EXPECT_EQ(x.x, p[1]) << p[0];
+        EXPECT_EQ(x.y, p[2]) << p[0];
+    }
+}
+
+// Whether the 2^m points (coordinates dims of each) are a (t, m, s)-net: each elementary
+// interval of volume 2^(t-m) holds 2^t of them.
+bool isNet(const std::vector<vec4>& pts, std::vector<int> dims, int t, int m) {
+    const int k = m - t, s = int(dims.size());
+    std::vector<int> parts(s, 0);
+    std::function<bool(int, int)> each = [&](int d, int left) {
+        if (d == s - 1) {
+            parts[d] = left;
+            std::vector<int> count(std::size_t(1) << k, 0);
+            for (const vec4& p : pts) {
+                uint32_t key = 0;
+                for (int e = 0; e < s; ++e) key = (key << parts[e]) | uint32_t(double(p[dims[e]]) * double(1u << parts[e]));
+                if (++count[key] > (1 << t)) return false;
+            }
+            return true;
+        }
+        for (int q = 0; q <= left; ++q) {
+            parts[d] = q;
+            if (!each(d + 1, left - q)) return false;
+        }
+        return true;
+    };
+    return each(0, k);
+}
+
+TEST(Sobol, JointDimensionsStratifyCameraWithEachTechnique) {
+    // kSamplerSobolJoint: for the first 2^m samples of a pixel, (camera, env) and (camera, BRDF)
+    // are (3, m, 4)-nets (t = 3 is the 4D Sobol' sequence's), the env's and the BRDF's points
+    // (0, m, 2)-nets and the camera's a (1, m, 2)-net (Sobol' dimensions 2-3; (2, 3, 2) at
+    // m = 3), at every scramble. The padded sampler pairs them at random: counted over the same
+    // sets, to show the test can tell.
+    int nets = 0, padded = 0;
+    for (uint32_t pixel : {0u, 4095u, 123456u})
+        for (uint32_t seed : {0u, 7u})
+            for (int m = 3; m <= 10; ++m) {
+                std::vector<vec4> env, brdf, envPadded;
+                for (uint32_t i = 0; i < (1u << m); ++i) {
+                    const srbf::SampleStream s = srbf::sampleStream(pixel, i, seed, srbf::kSamplerSobolJoint);
+                    const vec3 c = srbf::sample3D(s, 0u), e = srbf::sample3D(s, 1u), b = srbf::sample3D(s, 2u);
+                    env.push_back(vec4(c.y, c.z, e.y, e.z));
+                    brdf.push_back(vec4(c.y, c.z, b.y, b.z));
+                    const srbf::SampleStream p = srbf::sampleStream(pixel, i, seed, srbf::kSamplerSobol);
+                    const vec3 cp = srbf::sample3D(p, 0u), ep = srbf::sample3D(p, 1u);
+                    envPadded.push_back(vec4(cp.y, cp.z, ep.y, ep.z));
+                }
+                const std::string where = "pixel " + std::to_string(pixel) + " seed " + std::to_string(seed) + " m " + std::to_string(m);
+                EXPECT_TRUE(isNet(env, {0, 1, 2, 3}, 3, m)) << "camera x env, " << where;
+                EXPECT_TRUE(isNet(brdf, {0, 1, 2, 3}, 3, m)) << "camera x BRDF, " << where;
+                EXPECT_TRUE(isNet(env, {0, 1}, m == 3 ? 2 : 1, m)) << "camera, " << where;
+                EXPECT_TRUE(isNet(env, {2, 3}, 0, m)) << "env, " << where;
+                EXPECT_TRUE(isNet(brdf, {2, 3}, 0, m)) << "BRDF, " << where;
+                nets += 5;
+                padded += isNet(envPadded, {0, 1, 2, 3}, 3, m);
+            }
+    std::printf("[measured] %d joint point sets are nets; padded (camera, env) is a (3, m, 4)-net in %d of 48\n", nets, padded);
+    EXPECT_LT(padded, 24);
+}
+
 // Across pixels (fixed sample index), each Sobol' dimension is uniform and the dimensions of
 // one sample are uncorrelated: chi-square of each component in 1024 cells and of (y, z) in
 // 32 x 32; Pearson correlation of components of different dimensions (camera jitter against
@@ -1038,20 +1136,21 @@ TEST(Sobol, ChoicesMadeWithThePointLeaveEachOutcomeANet) {
 // (3 + 1 + 3) tests, Sidak-corrected to 0.01.
 TEST(Sobol, ScramblesAreUniformAndUncorrelatedAcrossPixels) {
     const int n = 1 << 18;
-    const int nTests = 2 * 7;
+    const int nTests = 2 * 2 * (3 + 1 + 13);
     const double alpha = sidak(kAlpha, nTests);
     double minP = 1.0;
+    for (uint32_t kind : {srbf::kSamplerSobol, srbf::kSamplerSobolJoint})
     for (uint32_t index : {0u, 37u}) {
         std::vector<vec3> camera(n), env(n), brdf(n);
         for (int p = 0; p < n; ++p) {
-            const srbf::SampleStream s = srbf::sampleStream(uint32_t(p), index, 3u, srbf::kSamplerSobol);
+            const srbf::SampleStream s = srbf::sampleStream(uint32_t(p), index, 3u, kind);
             camera[p] = srbf::sample3D(s, 0u);
             env[p] = srbf::sample3D(s, 1u);
             brdf[p] = srbf::sample3D(s, 2u);
         }
         auto record = [&](double p, const std::string& what) {
             minP = std::min(minP, p);
-            EXPECT_GT(p, alpha) << what << ", sample " << index;
+            EXPECT_GT(p, alpha) << what << ", sample " << index << ", sampler " << kind;
         };
         for (int c = 0; c < 3; ++c) {
             std::vector<double> obs(1024, 0.0), expd(1024, double(n) / 1024);
@@ -1070,8 +1169,14 @@ TEST(Sobol, ScramblesAreUniformAndUncorrelatedAcrossPixels) {
             const double r = (sxy / n - sx / n * sy / n) / std::sqrt((sxx / n - sx * sx / n / n) * (syy / n - sy * sy / n / n));
             record(std::erfc(std::fabs(r * std::sqrt(double(n))) / std::sqrt(2.0)), what);
         };
-        correlation(camera, 1, env, 1, "camera y / env y");
-        correlation(env, 1, brdf, 1, "env y / brdf y");
+        const std::vector<vec3>* dims[] = {&camera, &env, &brdf};
+        const char* dimNames[] = {"camera", "env", "brdf"};
+        for (int a = 0; a < 3; ++a)
+            for (int b = a + 1; b < 3; ++b)
+                for (int ca = 1; ca < 3; ++ca)
+                    for (int cb = 1; cb < 3; ++cb)
+                        correlation(*dims[a], ca, *dims[b], cb,
+                                    std::string(dimNames[a]) + " yz"[ca] + " / " + dimNames[b] + " yz"[cb]);
         correlation(env, 2, brdf, 0, "env z / brdf x");
     }
     std::printf("[measured] Sobol' across 2^18 pixels: %d tests, per-test alpha %.3g, min p = %.4f\n", nTests, alpha, minP);

@@ -39,6 +39,9 @@ const float kRisDefensive = 0.01f;
 const uint kDimCamera = 0u;     // 2D: the position in the pixel
 const uint kDimEnv = 1u;        // env sampling (which map and direction, yz); cosine sampling
 const uint kDimBrdf = 2u;       // BRDF sampling (cosine share or table/lobes, and direction, yz)
+#ifdef __cplusplus
+static_assert(kDimCamera == 0u && kDimEnv == 1u && kDimBrdf == 2u, "kSamplerSobolJoint (rng.glsl) joins dimensions 0-2");
+#endif
 // (3 is unused: it held the products technique's env-or-products choice.)
 const uint kDimProductLobe = 4u;    // srbf products' technique A: env or products, which map or lobe, direction
 const uint kDimRisPicks = 5u;       // kMethodRis: the uniforms of its first and second pick (2D)

@@ -77,6 +77,36 @@ SRBF_FN uint sobol1(uint i) {
     return reverseBits(i);
 }
 
+// Sobol' dimensions 2 and 3 (Joe and Kuo's direction numbers: primitive polynomials x^2 + x + 1
+// and x^3 + x + 1, initial m = (1, 3) and (1, 3, 1)) as 32-bit fractions, both at once: x is
+// the xor of the direction numbers v_k over the set bits k of i, the v_k made by the polynomial's
+// recurrence as the loop goes (no table: lavapipe turns a dynamic index into a constant array
+// into a chain of selects).
+SRBF_FN uvec2 sobol23(uint i) {
+    uint x2 = 0u;
+    uint x3 = 0u;
+    // v_k of dimension 2 needs v_k-1 and v_k-2; of dimension 3, v_k-1, v_k-2 and v_k-3.
+    uint a1 = 0x80000000u;  // v_1 of dimension 2
+    uint a2 = 0u;
+    uint b1 = 0x80000000u;  // v_1 of dimension 3
+    uint b2 = 0u;
+    uint b3 = 0u;
+    for (uint k = 1u; k <= 32u; ++k) {
+        uint bit = 0u - ((i >> (k - 1u)) & 1u);
+        x2 ^= a1 & bit;
+        x3 ^= b1 & bit;
+        // v_k+1 from the recurrences (k + 1 = 2 and 3 are initial values).
+        uint a = k == 1u ? 0xc0000000u : a1 ^ a2 ^ (a2 >> 2u);
+        uint b = k == 1u ? 0xc0000000u : k == 2u ? 0x20000000u : b2 ^ b3 ^ (b3 >> 3u);
+        a2 = a1;
+        a1 = a;
+        b3 = b2;
+        b2 = b1;
+        b1 = b;
+    }
+    return uvec2(x2, x3);
+}
+
 // Samplers (--sampler): where the uniforms of one sample of one pixel come from.
 const uint kSamplerIndependent = 0u;  // pcg4d of (pixel, sample, dimension, seed)
 // Sobol' padded per dimension (Burley 2020): each 1D or 2D dimension is the Owen-scrambled
@@ -84,6 +114,16 @@ const uint kSamplerIndependent = 0u;  // pcg4d of (pixel, sample, dimension, see
 // seeded by (pixel, dimension, seed). The first 2^m samples of every pixel stratify every 2D
 // dimension in all 2^m elementary intervals, at any sample count, in any pass split.
 const uint kSamplerSobol = 1u;
+// kSamplerSobol, except that the pixel position is stratified jointly with the env and BRDF
+// directions: dimensions 0 to 2 (kDimCamera, kDimEnv, kDimBrdf) share one index shuffle per
+// pixel; the camera's point is Sobol' dimensions 2-3 at that index, the env's and the BRDF's
+// dimensions 0-1, each with its own scramble. So (camera, env) and (camera, BRDF) are 4D Sobol'
+// points, where padding pairs them at random: the error from position and direction together
+// (a highlight or a shadow edge crossing the pixel) falls faster. The directions keep the (0, 2)
+// pair, which the smooth part of the integrand needs most. Env and BRDF are not stratified
+// together, which their MIS sum does not need. The other consumers (resampling, products) stay
+// padded: the shared index made srbf's resampling worse (README, Samplers).
+const uint kSamplerSobolJoint = 2u;
 
 // One sample of one pixel: each consumer draws from its own dimension ids (render_layout.glsl)
 // so that adding a consumer changes no other's numbers.
@@ -108,6 +148,16 @@ SRBF_FN SampleStream sampleStream(uint pixel, uint index, uint seed, uint kind) 
 SRBF_FN vec3 sample3D(SampleStream s, uint dim) {
     if (s.kind == kSamplerIndependent) return vec3(rand4(s.pixel, s.index, dim, s.seed));
     uvec4 h = pcg4d(uvec4(s.pixel, dim, s.seed, 0x50b01u));
+    if (s.kind == kSamplerSobolJoint && dim <= 2u) {
+        uint j = owenScramble(s.index, pcg4d(uvec4(s.pixel, s.seed, 0x50b01u, 0x10147u)).x);
+        uvec2 p = dim == 0u ? sobol23(j) : uvec2(sobol0(j), sobol1(j));
+        // The env's and the BRDF's points are scrambles of one Sobol' point: each is first shifted
+        // (xor) by random words of its own, without which the hash scrambles leave the two
+        // correlated across pixels (Sobol.ScramblesAreUniformAndUncorrelatedAcrossPixels).
+        uvec4 g = pcg4d(h);
+        return vec3(uintToUnitFloat(owenScramble(sobol0(s.index), h.w)), uintToUnitFloat(owenScramble(p.x ^ g.x, h.y)),
+                    uintToUnitFloat(owenScramble(p.y ^ g.y, h.z)));
+    }
     uint j = owenScramble(s.index, h.x);
     return vec3(uintToUnitFloat(owenScramble(sobol0(s.index), h.w)), uintToUnitFloat(owenScramble(sobol0(j), h.y)),
                 uintToUnitFloat(owenScramble(sobol1(j), h.z)));

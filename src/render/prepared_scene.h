@@ -45,7 +45,7 @@ struct RenderOptions {
     // finer steps of progress, --time and resume.
     std::uint32_t sppPerPass = 16;
     std::uint32_t seed = 0;
-    std::uint32_t sampler = kSamplerSobol;  // kSampler* (rng.glsl)
+    std::uint32_t sampler = kSamplerSobolJoint;  // kSampler* (rng.glsl)
     double gpuBudgetMs = 0.0;      // > 0: passes until their GPU time reaches this (at least one), not spp
     std::uint32_t heuristic = kHeuristicPower;  // for kMethodMis and kMethodSrbf
     bool misCompensation = false;  // mis, brdf-srbf, ris: env samples from the compensated distributions

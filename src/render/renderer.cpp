@@ -155,7 +155,8 @@ bool needsSrbfLobes(const RenderOptions& options) {
 std::uint32_t samplerFromName(const std::string& name) {
     if (name == "independent") return kSamplerIndependent;
     if (name == "sobol") return kSamplerSobol;
-    throw std::invalid_argument("--sampler " + name + ": unknown sampler (known: independent, sobol)");
+    if (name == "sobol-joint") return kSamplerSobolJoint;
+    throw std::invalid_argument("--sampler " + name + ": unknown sampler (known: independent, sobol, sobol-joint)");
 }
 
 std::uint32_t heuristicFromName(const std::string& name) {

@@ -25,7 +25,7 @@ struct RenderStats {
 };
 
 // Names for the command line: methods as methodHelp lists them; AOVs "normal", "depth",
-// "primitive"; heuristics "balance", "power"; samplers "independent", "sobol". Throw on others.
+// "primitive"; heuristics "balance", "power"; samplers "independent", "sobol", "sobol-joint". Throw on others.
 std::uint32_t methodFromName(const std::string& name);
 std::string methodHelp();  // "cosine (hemisphere), env (...), ...": every method and what it is
 std::uint32_t samplerFromName(const std::string& name);
