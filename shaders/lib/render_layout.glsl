@@ -45,7 +45,8 @@ static_assert(kDimCamera == 0u && kDimEnv == 1u && kDimBrdf == 2u, "kSamplerSobo
 // (3 is unused: it held the products technique's env-or-products choice.)
 const uint kDimProductLobe = 4u;    // srbf products' technique A: env or products, which map or lobe, direction
 const uint kDimRisPicks = 5u;       // kMethodRis: the uniforms of its first and second pick (2D)
-// kMethodRis: candidate pair j draws its env candidate from kDimRisFirst + 2j, its BRDF one from + 1.
+// kMethodRis: candidate pair 0 draws from kDimEnv and kDimBrdf; pair j > 0 its env candidate
+// from kDimRisFirst + 2 (j - 1), its BRDF one from + 1.
 const uint kDimRisFirst = 6u;
 const uint kMaxRisCandidates = 4096u;  // < 2^16: RenderPush.risCandidates packs it
 const uint kRisDefaultCandidates = 4u;

@@ -123,8 +123,11 @@ SRBF_FN vec3 risSample(SCENE_PARAM RisShading r, uint envCount, uint candidates,
     uint compensated = min(r.envCompensated, halfK);
     vec3 counts = vec3(float(halfK - compensated), float(compensated), float(halfK));
     for (uint j = 0u; j < halfK; ++j) {
-        vec3 a = sample3D(stream, kDimRisFirst + 2u * j);
-        vec3 b = sample3D(stream, kDimRisFirst + 2u * j + 1u);
+        // Pair 0 draws from the env and BRDF dimensions, which kSamplerSobolJoint stratifies
+        // with the pixel position; the others from their own.
+        uint dimA = j == 0u ? kDimEnv : kDimRisFirst + 2u * (j - 1u);
+        vec3 a = sample3D(stream, dimA);
+        vec3 b = sample3D(stream, j == 0u ? kDimBrdf : dimA + 1u);
         vec3 wE;
         vec3 L;
         vec2 pdfE;
