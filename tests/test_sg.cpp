@@ -952,17 +952,37 @@ TEST(Sobol, MatchesItsGeneratorMatrices) {
     for (uint32_t i = 0; i < (1u << 16); ++i) ASSERT_EQ(srbf::sobol1(i * 40503u), byDirections(i * 40503u)) << i;
 }
 
+// Whether the 2^m points (coordinates dims of each) are a (t, m, s)-net: each elementary
+// interval of volume 2^(t-m) holds 2^t of them.
+bool isNet(const std::vector<vec4>& pts, std::vector<int> dims, int t, int m) {
+    const int k = m - t, s = int(dims.size());
+    std::vector<int> parts(s, 0);
+    std::function<bool(int, int)> each = [&](int d, int left) {
+        if (d == s - 1) {
+            parts[d] = left;
+            std::vector<int> count(std::size_t(1) << k, 0);
+            for (const vec4& p : pts) {
+                uint32_t key = 0;
+                for (int e = 0; e < s; ++e) key = (key << parts[e]) | uint32_t(double(p[dims[e]]) * double(1u << parts[e]));
+                if (++count[key] > (1 << t)) return false;
+            }
+            return true;
+        }
+        for (int q = 0; q <= left; ++q) {
+            parts[d] = q;
+            if (!each(d + 1, left - q)) return false;
+        }
+        return true;
+    };
+    return each(0, k);
+}
+
 // Whether the 2^m points pts are a (0, m, 2)-net: one point in every elementary interval
 // [a 2^-j, (a + 1) 2^-j) x [b 2^-(m-j), (b + 1) 2^-(m-j)), for every j.
 bool isZeroNet(const std::vector<vec2>& pts, int m) {
-    for (int j = 0; j <= m; ++j) {
-        std::vector<int> count(std::size_t(1) << m, 0);
-        for (const vec2& p : pts) {
-            const uint32_t a = uint32_t(double(p.x) * double(1u << j)), b = uint32_t(double(p.y) * double(1u << (m - j)));
-            if (++count[(a << (m - j)) | b] > 1) return false;
-        }
-    }
-    return true;
+    std::vector<vec4> p4;
+    for (const vec2& p : pts) p4.push_back(vec4(p.x, p.y, 0.0f, 0.0f));
+    return isNet(p4, {0, 1}, 0, m);
 }
 
 TEST(Sobol, PairsAreZeroTwoSequencesAtEveryScramble) {
@@ -1069,31 +1089,6 @@ TEST(Sobol, Dimensions2And3MatchJoeKuo) {
         EXPECT_EQ(x.x, p[1]) << p[0];
         EXPECT_EQ(x.y, p[2]) << p[0];
     }
-}
-
-// Whether the 2^m points (coordinates dims of each) are a (t, m, s)-net: each elementary
-// interval of volume 2^(t-m) holds 2^t of them.
-bool isNet(const std::vector<vec4>& pts, std::vector<int> dims, int t, int m) {
-    const int k = m - t, s = int(dims.size());
-    std::vector<int> parts(s, 0);
-    std::function<bool(int, int)> each = [&](int d, int left) {
-        if (d == s - 1) {
-            parts[d] = left;
-            std::vector<int> count(std::size_t(1) << k, 0);
-            for (const vec4& p : pts) {
-                uint32_t key = 0;
-                for (int e = 0; e < s; ++e) key = (key << parts[e]) | uint32_t(double(p[dims[e]]) * double(1u << parts[e]));
-                if (++count[key] > (1 << t)) return false;
-            }
-            return true;
-        }
-        for (int q = 0; q <= left; ++q) {
-            parts[d] = q;
-            if (!each(d + 1, left - q)) return false;
-        }
-        return true;
-    };
-    return each(0, k);
 }
 
 TEST(Sobol, JointDimensionsStratifyCameraWithEachTechnique) {

@@ -131,7 +131,8 @@ struct SampleStream {
     uint pixel;
     uint index;  // the sample index within the pixel
     uint seed;
-    uint kind;  // kSampler*
+    uint kind;   // kSampler*
+    uint joint;  // kSamplerSobolJoint: the pixel's shuffled index shared by dimensions 0-2
 };
 
 SRBF_FN SampleStream sampleStream(uint pixel, uint index, uint seed, uint kind) {
@@ -140,6 +141,7 @@ SRBF_FN SampleStream sampleStream(uint pixel, uint index, uint seed, uint kind) 
     s.index = index;
     s.seed = seed;
     s.kind = kind;
+    s.joint = kind == kSamplerSobolJoint ? owenScramble(index, pcg4d(uvec4(pixel, seed, 0x50b01u, 0x10147u)).x) : 0u;
     return s;
 }
 
@@ -148,19 +150,20 @@ SRBF_FN SampleStream sampleStream(uint pixel, uint index, uint seed, uint kind) 
 SRBF_FN vec3 sample3D(SampleStream s, uint dim) {
     if (s.kind == kSamplerIndependent) return vec3(rand4(s.pixel, s.index, dim, s.seed));
     uvec4 h = pcg4d(uvec4(s.pixel, dim, s.seed, 0x50b01u));
+    uvec2 p;  // the 2D point before its scramble
     if (s.kind == kSamplerSobolJoint && dim <= 2u) {
-        uint j = owenScramble(s.index, pcg4d(uvec4(s.pixel, s.seed, 0x50b01u, 0x10147u)).x);
-        uvec2 p = dim == 0u ? sobol23(j) : uvec2(sobol0(j), sobol1(j));
+        p = dim == 0u ? sobol23(s.joint) : uvec2(sobol0(s.joint), sobol1(s.joint));
         // The env's and the BRDF's points are scrambles of one Sobol' point: each is first shifted
         // (xor) by random words of its own, without which the hash scrambles leave the two
         // correlated across pixels (Sobol.ScramblesAreUniformAndUncorrelatedAcrossPixels).
         uvec4 g = pcg4d(h);
-        return vec3(uintToUnitFloat(owenScramble(sobol0(s.index), h.w)), uintToUnitFloat(owenScramble(p.x ^ g.x, h.y)),
-                    uintToUnitFloat(owenScramble(p.y ^ g.y, h.z)));
+        p ^= uvec2(g.x, g.y);
+    } else {
+        uint j = owenScramble(s.index, h.x);
+        p = uvec2(sobol0(j), sobol1(j));
     }
-    uint j = owenScramble(s.index, h.x);
-    return vec3(uintToUnitFloat(owenScramble(sobol0(s.index), h.w)), uintToUnitFloat(owenScramble(sobol0(j), h.y)),
-                uintToUnitFloat(owenScramble(sobol1(j), h.z)));
+    return vec3(uintToUnitFloat(owenScramble(sobol0(s.index), h.w)), uintToUnitFloat(owenScramble(p.x, h.y)),
+                uintToUnitFloat(owenScramble(p.y, h.z)));
 }
 
 SRBF_FN vec2 sample2D(SampleStream s, uint dim) {
