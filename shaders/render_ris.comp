@@ -4,4 +4,5 @@
 #extension GL_KHR_shader_subgroup_vote : require
 #define SRBF_PRODUCTS 0
 #define SRBF_ONLY_METHOD kMethodRis
+#define SRBF_RIS_TARGET kRisTargetTrue  // the default target; the others run in render.comp
 #include "render_body.glsl"

@@ -292,6 +292,49 @@ TEST_F(RenderTest, SrbfWhereEveryPointIsBroadIsCompensatedMis) {
     EXPECT_NE(resampled.rgb, mis.rgb);
 }
 
+TEST_F(RenderTest, SrbfAtBroadPointsOfAMixedSceneIsCompensatedMis) {
+    // The left half of the sphere Lambert, the right half garnet with a sharp lobe: the kernel
+    // resamples on the right and runs compensated mis on the left (risSample's mis mode), which
+    // must give mis --mis-compensation's pixels there, to float rounding.
+    const auto env = writeEnv("mixed.exr", 32, 16, [](vec3 d, int, int) {
+        return dot(d, normalize(vec3(-1.0f, 1.0f, 0.5f))) > 0.9f ? vec3(20.0f) : vec3(0.3f);
+    });
+    const int size = 24;
+    scene::Scene s = sphereScene(env, vec3(0.7f), size);
+    s.materials.push_back(garnetMaterial());
+    for (std::size_t t = 0; t < s.mesh.material.size(); ++t) {
+        const glm::uvec3 tri = s.mesh.triangles[t];
+        const float x = s.mesh.positions[tri.x].x + s.mesh.positions[tri.y].x + s.mesh.positions[tri.z].x;
+        s.mesh.material[t] = x > 0.0f ? 1u : 0u;
+    }
+    render::PreparedScene prepared = render::prepareScene(s);
+    const std::vector<std::vector<render::SrbfLobe>> lambert(4, {{vec3(0, 0, 1), 2.0f, vec3(0.2f)}}),
+        sharp(4, {{vec3(0, 0, 1), 500.0f, vec3(0.2f)}});
+    render::setSrbfLobes(prepared, {{vec3(-1, 1, 0), 1.0f, vec3(0.3f)}}, {lambert, sharp});
+    render::Renderer renderer(test::gpuContext(), prepared);
+    const io::Image mis = renderer.render({.method = kMethodMis, .spp = 8, .misCompensation = true});
+    const io::Image srbf = renderer.render({.method = kMethodSrbf, .spp = 8});
+    const io::Image prim = renderer.render({.method = kMethodMis, .aov = kAovPrimitive, .spp = 1});
+    // Pixels two or more columns left of the middle see only the Lambert half (or the map).
+    double worstLeft = 0.0, rightDiff = 0.0;
+    int left = 0;
+    for (int y = 0; y < size; ++y)
+        for (int x = 0; x < size; ++x)
+            for (int c = 0; c < 3; ++c) {
+                const float a = srbf.texel(x, y)[c], b = mis.texel(x, y)[c];
+                if (x < size / 2 - 2) {
+                    worstLeft = std::max(worstLeft, double(std::abs(a - b)) / std::max(1e-6f, b));
+                    left += prim.texel(x, y)[0] >= 0.0f && c == 0;
+                } else if (x >= size / 2 + 2) {
+                    rightDiff += std::abs(a - b);
+                }
+            }
+    std::printf("  %d Lambert pixels: srbf against compensated mis, largest relative difference %.2g\n", left, worstLeft);
+    EXPECT_GT(left, size * size / 8);
+    EXPECT_LT(worstLeft, 1e-5);
+    EXPECT_GT(rightDiff, 0.0);  // the garnet half is resampled
+}
+
 TEST(PreparedScene, MaterialsNamingOneFileShareItsTable) {
     // Twelve uses of one measured file (once beyond the storage buffer range at 8) and a
     // Lambert: one table, one set of sampling distributions.

@@ -24,15 +24,6 @@
 
 SRBF_BEGIN
 
-// MIS weight of a sample drawn with density pdfA when the other technique has density pdfB
-// (Veach's balance or power heuristic, one sample per technique).
-// Written with r = pdfB / pdfA so that squares of large pdfs (suns) cannot overflow.
-SRBF_FN float misWeight(uint heuristic, float pdfA, float pdfB) {
-    if (!(pdfA > 0.0f)) return 0.0f;
-    float r = pdfB / pdfA;
-    return heuristic == kHeuristicPower ? 1.0f / (1.0f + r * r) : 1.0f / (1.0f + r);
-}
-
 // What a direction wi (world; wiL the same in the local frame) drawn with density pdf adds:
 // weight x f cos L / pdf where it counts (pdf > 0, above both horizons, f non-zero and, when
 // shadows are traced, unoccluded), else 0. The true BRDF and radiance are always evaluated;
@@ -92,14 +83,6 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
     vec3 uEnv = sample3D(stream, kDimEnv);
     vec3 wo = frameToLocal(s.ns, -ray.dir);
     vec3 result = vec3(0.0f);
-    // kFlagBroadToMis (srbf's ris technique): where the material is Lambert, or the theta_o
-    // bin's fitted lobes are all broader than the minimum sharpness, the product has little for
-    // resampling to find that MIS does not (on a Lambert scene even the oracle is close to
-    // compensated mis, at several times its cost; README), so the point uses mis.
-    if (method == kMethodRis && (pc.flags & kFlagBroadToMis) != 0u &&
-        (m.kind == kMaterialLambert ||
-         brdfBinMaxSharpness(SCENE_ARG m, wo, pc.envLobes) < pc.minBrdfSharpness))
-        method = kMethodMis;
     // mis and brdf-srbf differ only in their BRDF technique: the table (a Lambert's cosine), or
     // the fitted lobes (the paper's SRBF-based BRDF importance sampling).
     bool lobeBrdf = method == kMethodBrdfSrbf;
@@ -122,8 +105,15 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
         }
     }
     if (method == kMethodRis && wo.z > 0.0f) {
-        RisShading r = risShading(SCENE_ARG s, m, wo, pc.risSettings & 0xffu, (pc.risSettings >> 8u) & 0xffu, pc.envLobes,
-                                  pc.risCandidates >> 16u);
+        // kFlagBroadToMis (srbf's ris technique): where the material is Lambert, or the theta_o
+        // bin's fitted lobes are all broader than the minimum sharpness, the product has little for
+        // resampling to find that MIS does not (on a Lambert scene even the oracle is close to
+        // compensated mis, at several times its cost; README), so the point uses mis, with the
+        // table's BRDF sampling (risSample's mis mode).
+        bool broad = (pc.flags & kFlagBroadToMis) != 0u &&
+                     (m.kind == kMaterialLambert || brdfBinMaxSharpness(SCENE_ARG m, wo, pc.envLobes) < pc.minBrdfSharpness);
+        RisShading r = risShading(SCENE_ARG s, m, wo, pc.risSettings & 0xffu, broad ? kRisProposalTable : (pc.risSettings >> 8u) & 0xffu,
+                                  pc.envLobes, broad ? (compensated ? 1u : 0u) : pc.risCandidates >> 16u, broad, heuristic);
         result = risSample(SCENE_ARG r, envCount, pc.risCandidates & 0xffffu, (pc.risSettings >> 16u) + 1u, stream);
     }
 #if SRBF_PRODUCTS

@@ -11,23 +11,42 @@
 
 SRBF_BEGIN
 
+// MIS weight of a sample drawn with density pdfA when the other technique has density pdfB
+// (Veach's balance or power heuristic, one sample per technique).
+// Written with r = pdfB / pdfA so that squares of large pdfs (suns) cannot overflow.
+SRBF_FN float misWeight(uint heuristic, float pdfA, float pdfB) {
+    if (!(pdfA > 0.0f)) return 0.0f;
+    float r = pdfB / pdfA;
+    return heuristic == kHeuristicPower ? 1.0f / (1.0f + r * r) : 1.0f / (1.0f + r);
+}
+
 // What a shading point's RIS needs: its BRDF technique (the BRDF half of the candidates) and
-// its target.
+// its target; or, in mis mode, that it is mis (risSample).
 struct RisShading {
     SurfacePoint s;
     BrdfShading b;
     uint envCompensated;  // of the K/2 env candidates, how many come from the compensated distributions
     uint target;          // kRisTarget*
+    bool mis;             // mis mode: one env and one BRDF sample, both kept, MIS-weighted
+    uint heuristic;       // mis mode's kHeuristic*
 };
 
 SRBF_FN RisShading risShading(SCENE_PARAM SurfacePoint s, MaterialGpu m, vec3 wo, uint target, uint proposal,
-                              uint envLobes, uint envCompensated) {
+                              uint envLobes, uint envCompensated, bool mis, uint heuristic) {
     RisShading r;
     r.s = s;
     r.envCompensated = envCompensated;
+    r.mis = mis;
+    r.heuristic = heuristic;
+#ifdef SRBF_RIS_TARGET
+    // A kernel of one target (render_ris.comp; renderer.cpp runs it only with that target): a
+    // constant, so that the other targets' code, which lavapipe would run under a mask, drops out.
+    r.target = SRBF_RIS_TARGET;
+#else
     r.target = target;
     // A Lambert's table target (L x cos) is already the exact unshadowed product: no lobes.
     if (target == kRisTargetSrbf && !(m.kind != kMaterialLambert && m.lobeBins != 0u)) r.target = kRisTargetTable;
+#endif
     r.b = brdfShading(SCENE_ARG m, wo, proposal, r.target == kRisTargetSrbf, envLobes);
     return r;
 }
@@ -50,7 +69,11 @@ struct RisReservoir {
 // compensated), to the reservoir. `counts` are the numbers of candidates from
 // the full env distributions, the compensated ones and the BRDF proposal, so that the
 // candidates' density is their count-weighted sum (the balance heuristic over the techniques).
-SRBF_FN void risOffer(SCENE_PARAM RisShading r, vec3 counts, vec3 wi, vec3 L, vec2 pdfE, INOUT(RisReservoir) res) {
+// In mis mode the candidate is not resampled: the env sample (fromEnv) takes the first slot, the
+// BRDF sample the second, each with target = its pdf / its MIS weight, so that with weightSum 2
+// risSample's mean over the two slots is mis's sum of the two weighted samples.
+SRBF_FN void risOffer(SCENE_PARAM RisShading r, vec3 counts, bool fromEnv, vec3 wi, vec3 L, vec2 pdfE,
+                      INOUT(RisReservoir) res) {
     vec3 wiL = frameToLocal(r.s.ns, wi);
     if (!(wiL.z > 0.0f) || !(dot(wi, r.s.ng) > 0.0f)) return;
     vec2 partsB;
@@ -80,6 +103,22 @@ SRBF_FN void risOffer(SCENE_PARAM RisShading r, vec3 counts, vec3 wi, vec3 L, ve
         t = luminance(L) * (partsB.x + kRisDefensive * partsB.y);
     }
     if (!(t > 0.0f)) return;
+    if (r.mis) {
+        float pdfEnv = r.envCompensated != 0u ? pdfE.y : pdfE.x;
+        float own = fromEnv ? pdfEnv : pdfB;
+        float weight = misWeight(r.heuristic, own, fromEnv ? pdfB : pdfEnv);
+        if (!(weight > 0.0f)) return;
+        if (fromEnv) {
+            res.wi = wi;
+            res.value = value;
+            res.target = own / weight;
+        } else {
+            res.wi2 = wi;
+            res.value2 = value;
+            res.target2 = own / weight;
+        }
+        return;
+    }
     float w = t / source;
     res.weightSum += w;
     float p = w / res.weightSum;
@@ -112,14 +151,17 @@ SRBF_FN vec3 risContribution(SCENE_PARAM RisShading r, vec3 wi, vec3 value, floa
 // wherever f cos L is. A BRDF evaluation per pick (the true target evaluates one per candidate
 // instead). A second pick shares the candidates' cost and halves the choice's own variance,
 // and in partial shadow a second chance to pass the occluders.
+// In mis mode (r.mis) it is mis instead: the first pair of candidates, both kept (risOffer).
+// Being the same code, not a branch of its own, matters on lavapipe, which runs both sides of
+// every branch under a mask: a separate mis path cost srbf's kernel 25-30% on every sample.
 SRBF_FN vec3 risSample(SCENE_PARAM RisShading r, uint envCount, uint candidates, uint picks, SampleStream stream) {
     RisReservoir res;
     res.wi = res.wi2 = vec3(0.0f, 0.0f, 1.0f);
     res.value = res.value2 = vec3(0.0f);
-    res.target = res.target2 = 0.0f;
+    res.target = res.target2 = 1.0f;
     res.weightSum = 0.0f;
     res.u = risPickUniforms(sample2D(stream, kDimRisPicks).x);
-    uint halfK = candidates / 2u;
+    uint halfK = r.mis ? 1u : candidates / 2u;
     uint compensated = min(r.envCompensated, halfK);
     vec3 counts = vec3(float(halfK - compensated), float(compensated), float(halfK));
     for (uint j = 0u; j < halfK; ++j) {
@@ -132,10 +174,14 @@ SRBF_FN vec3 risSample(SCENE_PARAM RisShading r, uint envCount, uint candidates,
         vec3 L;
         vec2 pdfE;
         if (sampleEnvRadiance(SCENE_ARG envCount, j < compensated, a, wE, L, pdfE))
-            risOffer(SCENE_ARG r, counts, wE, L, pdfE, res);
+            risOffer(SCENE_ARG r, counts, true, wE, L, pdfE, res);
         vec3 wB = frameToWorld(r.s.ns, sampleBrdf(SCENE_ARG r.b, b));
         L = envRadiancePdfs(SCENE_ARG envCount, wB, pdfE);
-        risOffer(SCENE_ARG r, counts, wB, L, pdfE, res);
+        risOffer(SCENE_ARG r, counts, false, wB, L, pdfE, res);
+    }
+    if (r.mis) {
+        res.weightSum = 2.0f;
+        picks = 2u;
     }
     if (!(res.weightSum > 0.0f)) return vec3(0.0f);
     vec3 result = risContribution(SCENE_ARG r, res.wi, res.value, res.target, res.weightSum);

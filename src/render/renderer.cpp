@@ -114,6 +114,8 @@ constexpr std::size_t kKernelSlots = 2 + std::size(kMethods);
 std::size_t kernelFor(const RenderOptions& options, const RenderPush& pc) {
     if (options.aov != kAovNone) return 0;
     if (options.method == kMethodSrbf && options.srbfTechnique == kSrbfProducts) return 1;
+    // render_ris.comp is compiled for the true target alone (SRBF_RIS_TARGET).
+    if (pc.method == kMethodRis && (pc.risSettings & 0xffu) != kRisTargetTrue) return 0;
     for (std::size_t i = 0; i < std::size(kMethods); ++i)
         if (kMethods[i].id == pc.method && kMethods[i].kernel.name) return 2 + i;
     return 0;
