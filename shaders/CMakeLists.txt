@@ -23,3 +23,8 @@ srbf_add_shaders(srbf_kernels
 srbf_add_shader_variants(srbf_kernels _norgl SRBF_RGL=0
   ${render_kernels}
 )
+# And without the measured tables' code either (SRBF_LAMBERT_ONLY), for scenes of Lambert
+# materials alone.
+srbf_add_shader_variants(srbf_kernels _lambert SRBF_LAMBERT_ONLY=1
+  ${render_kernels}
+)

@@ -116,10 +116,56 @@ TEST_F(RenderTest, WhiteFurnaceIsExact) {
     EXPECT_EQ(stats.droppedSamples, 0u);
 }
 
+namespace {
+
+// Every pixel of the GPU image against the CPU running the same integrator with the same
+// random numbers, in the same passes (2 samples each: the SRBF product set is shared within a
+// pass). The first map of the scene has structure (a bright patch and a gradient).
+void expectGpuMatchesCpu(render::PreparedScene& prepared, render::Renderer& renderer, const render::RenderOptions& options,
+                         const char* what) {
+    const io::Image gpuImg = renderer.render(options);
+    const SceneView view = prepared.view();
+    const scene::Camera& cam = prepared.camera;
+    int differing = 0;
+    double worst = 0.0, meanGpu = 0.0, meanCpu = 0.0;
+    for (int y = 0; y < cam.height; ++y)
+        for (int x = 0; x < cam.width; ++x) {
+            vec4 sum(0.0f);
+            for (std::uint32_t k = 0; k < options.spp; k += 2) {
+                std::uint32_t done = 0;
+                sum += renderPixelPass(view, render::makeRenderPush(prepared, options, k, 2), uvec2(x, y), 0u, done);
+            }
+            const float* g = gpuImg.texel(x, y);
+            double e = 0.0;
+            for (int c = 0; c < 3; ++c) {
+                const double ref = sum[c] / float(options.spp);
+                e = std::max(e, std::abs(g[c] - ref) / std::max(ref, 1e-3));
+                meanGpu += g[c];
+                meanCpu += ref;
+            }
+            differing += e > 1e-4;
+            worst = std::max(worst, e);
+        }
+    const int pixels = cam.width * cam.height;
+    std::printf("%s: method %u (srbf technique %u), GPU vs CPU: %d of %d pixels differ by more than 1e-4 relative (max %.3g); means %.6f vs %.6f\n",
+                what, options.method, options.srbfTechnique, differing, pixels, worst, meanGpu / pixels, meanCpu / pixels);
+    // Discrete decisions can flip on a few-ulp difference between lavapipe (its exp/log/atan,
+    // fused multiply-adds) and the CPU: resampling keeps a candidate where
+    // u * weightSum < weight; a compensated env pdf is 0 in cells beside positive ones, so a
+    // direction on a cell edge can see either; a ray grazing a silhouette hits on one side
+    // and misses on the other (seen: 1 pixel of 1024 each with the oracle, compensated mis,
+    // and mis with the independent sampler, whose camera ray at pixel (5, 29), sample 2, hit
+    // the sphere's edge on the GPU only). Such a flip changes a pixel by far more than 1e-4,
+    // so it cannot hide a formula error that moves many pixels; the means must still agree.
+    EXPECT_LE(differing, pixels / 256) << what << ", method " << options.method;
+    EXPECT_NEAR(meanGpu, meanCpu, 1e-4 * meanCpu) << what << ", method " << options.method;
+}
+
+}  // namespace
+
 TEST_F(RenderTest, GpuMatchesCpuReference) {
-    // A map with structure (a bright patch and a gradient), a sphere over a second occluder,
-    // so that shadow rays matter; every pixel of the GPU image against the CPU running the same
-    // integrator with the same random numbers.
+    // A sphere over a second occluder, so that shadow rays matter; the occluder measured, or
+    // (the kernels for scenes of Lambert materials alone, SRBF_LAMBERT_ONLY) Lambert too.
     const auto env = writeEnv("patch.exr", 64, 32, [](vec3 d, int, int) {
         vec3 base = vec3(0.2f + 0.1f * d.y);
         if (dot(d, normalize(vec3(1.0f, 1.0f, 0.5f))) > 0.9f) base += vec3(20.0f, 15.0f, 10.0f);
@@ -137,24 +183,30 @@ TEST_F(RenderTest, GpuMatchesCpuReference) {
         s.mesh.triangles.push_back(t + uvec3(base));
         s.mesh.material.push_back(1u);  // the measured material
     }
-    render::PreparedScene prepared = render::prepareScene(s);
-    {
-        // SRBF lobes: the sky and the patch; two lobes per theta_o bin for both materials.
-        std::vector<std::vector<render::SrbfLobe>> bins;
-        for (int b = 0; b < 4; ++b) {
-            const float t = (b + 0.5f) / 4.0f * 1.5707963f;
-            bins.push_back({{vec3(-std::sin(t), 0.0f, std::cos(t)), 40.0f, vec3(0.2f)}, {vec3(0, 0, 1), 2.0f, vec3(0.1f)}});
-        }
-        render::setSrbfLobes(prepared, {{vec3(0, 1, 0), 0.5f, vec3(0.2f)}, {normalize(vec3(1.0f, 1.0f, 0.5f)), 60.0f, vec3(18.0f)}},
-                             {bins, bins});
+    // SRBF lobes: the sky and the patch; two lobes per theta_o bin for both materials.
+    std::vector<std::vector<render::SrbfLobe>> bins;
+    for (int b = 0; b < 4; ++b) {
+        const float t = (b + 0.5f) / 4.0f * 1.5707963f;
+        bins.push_back({{vec3(-std::sin(t), 0.0f, std::cos(t)), 40.0f, vec3(0.2f)}, {vec3(0, 0, 1), 2.0f, vec3(0.1f)}});
     }
+    const std::vector<render::SrbfLobe> envLobes = {{vec3(0, 1, 0), 0.5f, vec3(0.2f)},
+                                                    {normalize(vec3(1.0f, 1.0f, 0.5f)), 60.0f, vec3(18.0f)}};
+    render::PreparedScene prepared = render::prepareScene(s);
+    render::setSrbfLobes(prepared, envLobes, {bins, bins});
     render::Renderer renderer(test::gpuContext(), prepared);
-    const std::uint32_t spp = 4;
     struct Case {
         std::uint32_t method, srbfTechnique = kSrbfRis, target = kRisTargetTrue, proposal = kRisProposalSrbf;
         bool compensation = false;
         std::uint32_t picks = 0;  // 0: the methods' defaults
         std::uint32_t sampler = kSamplerSobolJoint;
+    };
+    auto optionsOf = [](const Case& tc) {
+        render::RenderOptions options{.method = tc.method, .aov = kAovNone, .spp = 4, .sppPerPass = 2, .sampler = tc.sampler,
+                                      .misCompensation = tc.compensation, .srbfTechnique = tc.srbfTechnique,
+                                      .risTarget = tc.target, .srbfTarget = tc.target, .srbfProposal = tc.proposal,
+                                      .oracleCandidates = 16};
+        if (tc.picks > 0) options.risPicks = options.srbfPicks = tc.picks;
+        return options;
     };
     for (const Case tc : {Case{kMethodCosine}, Case{kMethodEnv}, Case{kMethodBrdf}, Case{kMethodMis},
                           Case{kMethodMis, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, true}, Case{kMethodRis},
@@ -165,52 +217,18 @@ TEST_F(RenderTest, GpuMatchesCpuReference) {
                           Case{kMethodBrdfSrbf},
                           Case{kMethodMis, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, false, 0, kSamplerIndependent},
                           Case{kMethodMis, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, false, 0, kSamplerSobol},
-                          Case{kMethodSrbf, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, false, 0, kSamplerSobol}}) {
-        const std::uint32_t method = tc.method;
-        render::RenderOptions options{.method = method, .aov = kAovNone, .spp = spp, .sppPerPass = 2, .sampler = tc.sampler,
-                                      .misCompensation = tc.compensation, .srbfTechnique = tc.srbfTechnique,
-                                      .risTarget = tc.target, .srbfTarget = tc.target, .srbfProposal = tc.proposal,
-                                      .oracleCandidates = 16};
-        if (tc.picks > 0) options.risPicks = options.srbfPicks = tc.picks;
-        const io::Image gpuImg = renderer.render(options);
-        const SceneView view = prepared.view();
-        const scene::Camera& cam = prepared.camera;
-        int differing = 0;
-        double worst = 0.0, meanGpu = 0.0, meanCpu = 0.0;
-        for (int y = 0; y < cam.height; ++y)
-            for (int x = 0; x < cam.width; ++x) {
-                // The same passes as the GPU (2 samples each: the SRBF product set is shared
-                // within a pass).
-                vec4 sum(0.0f);
-                for (std::uint32_t k = 0; k < spp; k += 2) {
-                    std::uint32_t done = 0;
-                    sum += renderPixelPass(view, render::makeRenderPush(prepared, options, k, 2), uvec2(x, y), 0u, done);
-                }
-                const float* g = gpuImg.texel(x, y);
-                double e = 0.0;
-                for (int c = 0; c < 3; ++c) {
-                    const double ref = sum[c] / float(spp);
-                    e = std::max(e, std::abs(g[c] - ref) / std::max(ref, 1e-3));
-                    meanGpu += g[c];
-                    meanCpu += ref;
-                }
-                differing += e > 1e-4;
-                worst = std::max(worst, e);
-            }
-        const int pixels = cam.width * cam.height;
-        std::printf("method %u (srbf technique %u), GPU vs CPU: %d of %d pixels differ by more than 1e-4 relative (max %.3g); means %.6f vs %.6f\n",
-                    method, tc.srbfTechnique, differing, pixels, worst, meanGpu / pixels, meanCpu / pixels);
-        // Discrete decisions can flip on a few-ulp difference between lavapipe (its exp/log/atan,
-        // fused multiply-adds) and the CPU: resampling keeps a candidate where
-        // u * weightSum < weight; a compensated env pdf is 0 in cells beside positive ones, so a
-        // direction on a cell edge can see either; a ray grazing a silhouette hits on one side
-        // and misses on the other (seen: 1 pixel of 1024 each with the oracle, compensated mis,
-        // and mis with the independent sampler, whose camera ray at pixel (5, 29), sample 2, hit
-        // the sphere's edge on the GPU only). Such a flip changes a pixel by far more than 1e-4,
-        // so it cannot hide a formula error that moves many pixels; the means must still agree.
-        EXPECT_LE(differing, pixels / 256) << "method " << method;
-        EXPECT_NEAR(meanGpu, meanCpu, 1e-4 * meanCpu) << "method " << method;
-    }
+                          Case{kMethodSrbf, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, false, 0, kSamplerSobol}})
+        expectGpuMatchesCpu(prepared, renderer, optionsOf(tc), "measured occluder");
+
+    std::fill(s.mesh.material.begin(), s.mesh.material.end(), 0u);
+    s.materials.pop_back();
+    render::PreparedScene lambert = render::prepareScene(s);
+    render::setSrbfLobes(lambert, envLobes, {bins});
+    render::Renderer lambertRenderer(test::gpuContext(), lambert);
+    for (const Case tc : {Case{kMethodCosine}, Case{kMethodEnv}, Case{kMethodBrdf}, Case{kMethodMis},
+                          Case{kMethodMis, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, true}, Case{kMethodRis},
+                          Case{kMethodSrbf, kSrbfProducts}, Case{kMethodBrdfSrbf}})
+        expectGpuMatchesCpu(lambert, lambertRenderer, optionsOf(tc), "Lambert only");
 }
 
 TEST_F(RenderTest, ImageDoesNotDependOnThePassSize) {

@@ -77,6 +77,9 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
     if (hit.prim == kNoHit) return vec4(envRadiance(SCENE_ARG envCount, ray.dir), 0.0f);
     SurfacePoint s = surfacePoint(SCENE_ARG ray, hit);
     MaterialGpu m = SCENE_MATERIAL(s.material);
+#if SRBF_LAMBERT_ONLY
+    m.kind = kMaterialLambert;  // a constant, so that the other kinds' code drops out (material.glsl)
+#endif
     uint heuristic = pc.heuristic;
     bool compensated = (pc.flags & kFlagMisCompensation) != 0u;
     bool shadows = (pc.flags & kFlagNoShadows) == 0u;

@@ -12,9 +12,14 @@
 
 // SRBF_RGL 0 compiles the RGL materials' branches out (lavapipe runs both sides of every branch
 // under a mask, so they would cost every material's evaluation and pdf); the renderer runs such
-// kernels on scenes without RGL materials. The CPU side always has them.
+// kernels on scenes without RGL materials. SRBF_LAMBERT_ONLY 1 also drops the measured tables'
+// (renderSample takes every material as a Lambert), for scenes of Lambert materials alone. The
+// CPU side always has them all.
+#ifndef SRBF_LAMBERT_ONLY
+#define SRBF_LAMBERT_ONLY 0
+#endif
 #ifndef SRBF_RGL
-#define SRBF_RGL 1
+#define SRBF_RGL !SRBF_LAMBERT_ONLY
 #endif
 
 SRBF_BEGIN

@@ -153,7 +153,7 @@ SRBF_FN vec3 risContribution(SCENE_PARAM RisShading r, vec3 wi, vec3 value, floa
 // and in partial shadow a second chance to pass the occluders.
 // In mis mode (r.mis) it is mis instead: the first pair of candidates, both kept (risOffer).
 // Being the same code, not a branch of its own, matters on lavapipe, which runs both sides of
-// every branch under a mask: a separate mis path cost srbf's kernel 25-30% on every sample.
+// every branch under a mask: a separate mis path cost every sample of srbf's kernel (README).
 SRBF_FN vec3 risSample(SCENE_PARAM RisShading r, uint envCount, uint candidates, uint picks, SampleStream stream) {
     RisReservoir res;
     res.wi = res.wi2 = vec3(0.0f, 0.0f, 1.0f);

@@ -26,6 +26,14 @@
 #include "spv/render_mis_norgl.spv.h"
 #include "spv/render_ris_norgl.spv.h"
 #include "spv/render_srbf_norgl.spv.h"
+#include "spv/render_lambert.spv.h"
+#include "spv/render_brdf_lambert.spv.h"
+#include "spv/render_brdf_srbf_lambert.spv.h"
+#include "spv/render_cosine_lambert.spv.h"
+#include "spv/render_env_lambert.spv.h"
+#include "spv/render_mis_lambert.spv.h"
+#include "spv/render_ris_lambert.spv.h"
+#include "spv/render_srbf_lambert.spv.h"
 
 namespace srbf::render {
 
@@ -67,16 +75,18 @@ gpu::Buffer storage(gpu::Context& ctx, const std::vector<T>& items) {
 // for it (lavapipe runs both sides of every branch); render_srbf.comp holds srbf's products
 // technique. The method is a #define in each file rather than a specialization constant of one:
 // lavapipe ran the specialized pipelines slower (README, Layout).
-// A kernel, and its variant without the RGL materials' code (for scenes that have none).
+// A kernel, its variant without the RGL materials' code (for scenes that have none), and its
+// variant for scenes of Lambert materials alone.
 struct KernelSource {
     const char* name;
     std::span<const std::uint32_t> spirv;
     std::span<const std::uint32_t> spirvNoRgl;
+    std::span<const std::uint32_t> spirvLambert;
 };
-#define SRBF_KERNEL(name)                                                     \
-    KernelSource{#name, {kSpv_##name, sizeof(kSpv_##name) / sizeof(std::uint32_t)}, \
-                 {kSpv_##name##_norgl, sizeof(kSpv_##name##_norgl) / sizeof(std::uint32_t)}}
-#define SRBF_NO_KERNEL KernelSource{nullptr, {}, {}}
+#define SRBF_SPIRV(name) std::span<const std::uint32_t>(name, sizeof(name) / sizeof(std::uint32_t))
+#define SRBF_KERNEL(name) \
+    KernelSource{#name, SRBF_SPIRV(kSpv_##name), SRBF_SPIRV(kSpv_##name##_norgl), SRBF_SPIRV(kSpv_##name##_lambert)}
+#define SRBF_NO_KERNEL KernelSource{nullptr, {}, {}, {}}
 
 // Every method, in one place: its command-line name, its kMethod id, the kernel that runs it
 // alone (none for those makeRenderPush runs as another method: the oracle and srbf's ris
@@ -107,6 +117,7 @@ const KernelSource kAnyKernel = SRBF_KERNEL(render);
 const KernelSource kProductsKernel = SRBF_KERNEL(render_srbf);
 #undef SRBF_KERNEL
 #undef SRBF_NO_KERNEL
+#undef SRBF_SPIRV
 // Renderer::kernels_ slots: the any kernel, the products kernel, then each method's.
 constexpr std::size_t kKernelSlots = 2 + std::size(kMethods);
 
@@ -250,10 +261,14 @@ gpu::Buffer Renderer::createAccumulation() const {
 gpu::Kernel& Renderer::kernel(std::size_t slot) {
     if (!kernels_[slot]) {
         const KernelSource& k = kernelSource(slot);
-        const bool rgl = std::any_of(scene_.materials.begin(), scene_.materials.end(),
-                                     [](const MaterialGpu& m) { return m.kind == kMaterialRgl; });
-        kernels_[slot] = std::make_unique<gpu::Kernel>(context_, k.name, rgl ? k.spirv : k.spirvNoRgl,
-                                                       std::uint32_t(sizeof(RenderPush)));
+        auto any = [&](std::uint32_t kind) {
+            return std::any_of(scene_.materials.begin(), scene_.materials.end(),
+                               [&](const MaterialGpu& m) { return m.kind == kind; });
+        };
+        const std::span<const std::uint32_t> spirv = any(kMaterialRgl)        ? k.spirv
+                                                     : any(kMaterialMeasured) ? k.spirvNoRgl
+                                                                              : k.spirvLambert;
+        kernels_[slot] = std::make_unique<gpu::Kernel>(context_, k.name, spirv, std::uint32_t(sizeof(RenderPush)));
     }
     return *kernels_[slot];
 }
