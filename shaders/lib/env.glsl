@@ -67,65 +67,78 @@ SRBF_FN float pdfEnv(SCENE_PARAM uint count, bool compensated, vec3 w) {
     return pdf;
 }
 
+// Map e's radiance and both pdfs (x: full distributions, y: compensated) at direction w,
+// added to `pdfs`.
+SRBF_FN vec3 envMapRadiancePdfs(SCENE_PARAM EnvMapGpu e, vec3 w, INOUT(vec2) pdfs) {
+    vec3 d = envToMap(e, w);
+    vec2 uv = directionToLatlong(d);
+    uvec2 c = envCell(e, uv);
+    float sinTheta = sqrt(d.x * d.x + d.z * d.z);
+    if (e.choiceProbability > 0.0f && sinTheta > 0.0f) {
+        uvec2 cd = envDistCell(e, uv);
+        vec2 pdfUv = vec2(distPdfCell(SCENE_DIST e.distOffset, e.distWidth, e.distHeight, cd.x, cd.y),
+                          distPdfCell(SCENE_DIST e.compensatedDistOffset, e.distWidth, e.distHeight, cd.x, cd.y));
+        pdfs += e.choiceProbability * vec2(latlongPdfToSolidAngle(pdfUv.x, sinTheta), latlongPdfToSolidAngle(pdfUv.y, sinTheta));
+    }
+    return e.radianceScale * vec3(SCENE_ENV_TEXEL(e.firstTexel + c.y * e.width + c.x));
+}
+
 // envRadiance and pdfEnv of one direction, sharing each map's lookup (the RIS candidates need
 // both): pdfs.x is the full distributions' pdf, pdfs.y the compensated ones'.
 SRBF_FN vec3 envRadiancePdfs(SCENE_PARAM uint count, vec3 w, OUT(vec2) pdfs) {
     vec3 radiance = vec3(0.0f);
     pdfs = vec2(0.0f);
-    for (uint m = 0u; m < count; ++m) {
-        EnvMapGpu e = SCENE_ENVMAP(m);
-        vec3 d = envToMap(e, w);
-        vec2 uv = directionToLatlong(d);
-        uvec2 c = envCell(e, uv);
-        radiance += e.radianceScale * vec3(SCENE_ENV_TEXEL(e.firstTexel + c.y * e.width + c.x));
-        float sinTheta = sqrt(d.x * d.x + d.z * d.z);
-        if (e.choiceProbability > 0.0f && sinTheta > 0.0f) {
-            uvec2 cd = envDistCell(e, uv);
-            vec2 pdfUv = vec2(distPdfCell(SCENE_DIST e.distOffset, e.distWidth, e.distHeight, cd.x, cd.y),
-                              distPdfCell(SCENE_DIST e.compensatedDistOffset, e.distWidth, e.distHeight, cd.x, cd.y));
-            pdfs += e.choiceProbability * vec2(latlongPdfToSolidAngle(pdfUv.x, sinTheta), latlongPdfToSolidAngle(pdfUv.y, sinTheta));
-        }
-    }
+    for (uint m = 0u; m < count; ++m) radiance += envMapRadiancePdfs(SCENE_ARG SCENE_ENVMAP(m), w, pdfs);
     return radiance;
 }
 
-// Picks a map by u.y (proportional to its power), then a direction inside it by u.yz
-// (reuseAfterChoice).
+// The map whose share of [0, 1) (its power over the maps') holds u, or count if none can be
+// sampled (all black). Only the choice is in the loop over the maps: lavapipe would run a draw
+// inside it once per map, under a mask.
+SRBF_FN uint envChoose(SCENE_PARAM uint count, float u) {
+    uint chosen = count;
+    for (uint m = 0u; m < count; ++m) {
+        EnvMapGpu e = SCENE_ENVMAP(m);
+        if (u >= e.choiceLo && u < e.choiceHi) chosen = m;
+    }
+    return chosen;
+}
+
+// A direction in map e, chosen by envChoose with u.y, from the stratified point u.yz
+// (reuseAfterChoice), and its place uv in the map with the density pdfUv there.
+SRBF_FN vec3 envSampleMap(SCENE_PARAM EnvMapGpu e, bool compensated, vec3 u, OUT(vec2) uv, OUT(float) pdfUv) {
+    uv = distSample(SCENE_DIST envDistOffset(e, compensated), e.distWidth, e.distHeight,
+                    reuseAfterChoice(vec2(u.y, u.z), e.choiceLo, e.choiceHi), pdfUv);
+    return envFromMap(e, latlongToDirection(uv));
+}
+
+// Picks a map by u.y (proportional to its power), then a direction inside it by u.yz.
 // Returns false when no map can be chosen (wi is then (0, 1, 0)). Its pdf is pdfEnv's.
 SRBF_FN bool sampleEnvDirection(SCENE_PARAM uint count, bool compensated, vec3 u, OUT(vec3) wi) {
     wi = vec3(0.0f, 1.0f, 0.0f);
-    for (uint m = 0u; m < count; ++m) {
-        EnvMapGpu e = SCENE_ENVMAP(m);
-        if (u.y >= e.choiceLo && u.y < e.choiceHi) {
-            float pdfUv;
-            vec2 uv = distSample(SCENE_DIST envDistOffset(e, compensated), e.distWidth, e.distHeight,
-                                 reuseAfterChoice(vec2(u.y, u.z), e.choiceLo, e.choiceHi), pdfUv);
-            wi = envFromMap(e, latlongToDirection(uv));
-            return true;
-        }
-    }
-    return false;
+    uint m = envChoose(SCENE_ARG count, u.y);
+    if (m == count) return false;
+    vec2 uv;
+    float pdfUv;
+    wi = envSampleMap(SCENE_ARG SCENE_ENVMAP(m), compensated, u, uv, pdfUv);
+    return true;
 }
 
 // sampleEnvDirection (from the compensated distributions or the full ones) with the radiance
-// and both pdfs there (envRadiancePdfs). With one map they are read off the sampled cell,
-// without a second lookup (the same values but where a direction on a cell edge rounds into
-// the neighbour, a set of measure zero).
+// and both pdfs there (envRadiancePdfs): the chosen map's are read off the sampled cell, without
+// a second lookup (the same values but where a direction on a cell edge rounds into the
+// neighbour, a set of measure zero), the other maps' looked up.
 SRBF_FN bool sampleEnvRadiance(SCENE_PARAM uint count, bool compensated, vec3 u, OUT(vec3) wi, OUT(vec3) L,
                                OUT(vec2) pdfs) {
-    if (count != 1u) {
-        bool ok = sampleEnvDirection(SCENE_ARG count, compensated, u, wi);
-        L = envRadiancePdfs(SCENE_ARG count, wi, pdfs);
-        return ok;
-    }
-    EnvMapGpu e = SCENE_ENVMAP(0u);
     wi = vec3(0.0f, 1.0f, 0.0f);
     L = vec3(0.0f);
     pdfs = vec2(0.0f);
-    if (!(e.choiceProbability > 0.0f)) return false;
+    uint chosen = envChoose(SCENE_ARG count, u.y);
+    if (chosen == count) return false;
+    EnvMapGpu e = SCENE_ENVMAP(chosen);
+    vec2 uv;
     float pdfUv;
-    vec2 uv = distSample(SCENE_DIST envDistOffset(e, compensated), e.distWidth, e.distHeight, vec2(u.y, u.z), pdfUv);
-    wi = envFromMap(e, latlongToDirection(uv));
+    wi = envSampleMap(SCENE_ARG e, compensated, u, uv, pdfUv);
     uvec2 c = envCell(e, uv);
     L = e.radianceScale * vec3(SCENE_ENV_TEXEL(e.firstTexel + c.y * e.width + c.x));
     uvec2 cd = envDistCell(e, uv);
@@ -135,6 +148,8 @@ SRBF_FN bool sampleEnvRadiance(SCENE_PARAM uint count, bool compensated, vec3 u,
         vec2 pdfsUv = compensated ? vec2(other, pdfUv) : vec2(pdfUv, other);
         pdfs = e.choiceProbability * vec2(latlongPdfToSolidAngle(pdfsUv.x, sinTheta), latlongPdfToSolidAngle(pdfsUv.y, sinTheta));
     }
+    for (uint m = 0u; m < count; ++m)
+        if (m != chosen) L += envMapRadiancePdfs(SCENE_ARG SCENE_ENVMAP(m), wi, pdfs);
     return true;
 }
 
