@@ -7,6 +7,7 @@ set(render_kernels
   render_brdf.comp
   render_mis.comp
   render_ris.comp
+  render_srbf_ris.comp
   render_brdf_srbf.comp
 )
 srbf_add_shaders(srbf_kernels

@@ -183,11 +183,13 @@ TEST_F(RenderTest, GpuMatchesCpuReference) {
         s.mesh.triangles.push_back(t + uvec3(base));
         s.mesh.material.push_back(1u);  // the measured material
     }
-    // SRBF lobes: the sky and the patch; two lobes per theta_o bin for both materials.
+    // SRBF lobes: the sky and the patch; two lobes per theta_o bin for both materials, the sharper
+    // one of sharpness 10 to 80: with the default --srbf-min-sharpness (20) the first bin is
+    // broad, and srbf runs in render_ris.comp; at 5 none is, and it runs in render_srbf_ris.comp.
     std::vector<std::vector<render::SrbfLobe>> bins;
     for (int b = 0; b < 4; ++b) {
         const float t = (b + 0.5f) / 4.0f * 1.5707963f;
-        bins.push_back({{vec3(-std::sin(t), 0.0f, std::cos(t)), 40.0f, vec3(0.2f)}, {vec3(0, 0, 1), 2.0f, vec3(0.1f)}});
+        bins.push_back({{vec3(-std::sin(t), 0.0f, std::cos(t)), 10.0f * float(1 << b), vec3(0.2f)}, {vec3(0, 0, 1), 2.0f, vec3(0.1f)}});
     }
     const std::vector<render::SrbfLobe> envLobes = {{vec3(0, 1, 0), 0.5f, vec3(0.2f)},
                                                     {normalize(vec3(1.0f, 1.0f, 0.5f)), 60.0f, vec3(18.0f)}};
@@ -199,12 +201,14 @@ TEST_F(RenderTest, GpuMatchesCpuReference) {
         bool compensation = false;
         std::uint32_t picks = 0;  // 0: the methods' defaults
         std::uint32_t sampler = kSamplerSobolJoint;
+        float minSharpness = 20.0f;
     };
     auto optionsOf = [](const Case& tc) {
         render::RenderOptions options{.method = tc.method, .aov = kAovNone, .spp = 4, .sppPerPass = 2, .sampler = tc.sampler,
                                       .misCompensation = tc.compensation, .srbfTechnique = tc.srbfTechnique,
                                       .risTarget = tc.target, .srbfTarget = tc.target, .srbfProposal = tc.proposal,
                                       .oracleCandidates = 16};
+        options.srbfMinBrdfSharpness = tc.minSharpness;
         if (tc.picks > 0) options.risPicks = options.srbfPicks = tc.picks;
         return options;
     };
@@ -217,7 +221,8 @@ TEST_F(RenderTest, GpuMatchesCpuReference) {
                           Case{kMethodBrdfSrbf},
                           Case{kMethodMis, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, false, 0, kSamplerIndependent},
                           Case{kMethodMis, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, false, 0, kSamplerSobol},
-                          Case{kMethodSrbf, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, false, 0, kSamplerSobol}})
+                          Case{kMethodSrbf, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, false, 0, kSamplerSobol},
+                          Case{kMethodSrbf, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, false, 0, kSamplerSobolJoint, 5.0f}})
         expectGpuMatchesCpu(prepared, renderer, optionsOf(tc), "measured occluder");
 
     std::fill(s.mesh.material.begin(), s.mesh.material.end(), 0u);

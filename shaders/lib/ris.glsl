@@ -47,7 +47,14 @@ SRBF_FN RisShading risShading(SCENE_PARAM SurfacePoint s, MaterialGpu m, vec3 wo
     // A Lambert's table target (L x cos) is already the exact unshadowed product: no lobes.
     if (target == kRisTargetSrbf && !(m.kind != kMaterialLambert && m.lobeBins != 0u)) r.target = kRisTargetTable;
 #endif
+#ifdef SRBF_RIS_PROPOSAL
+    // A kernel of one proposal (render_srbf_ris.comp): brdfShading sets the table for a Lambert,
+    // whose lobe proposal (no lobes: the cosine) is the same sampler.
+    r.b = brdfShading(SCENE_ARG m, wo, SRBF_RIS_PROPOSAL, r.target == kRisTargetSrbf, envLobes);
+    r.b.proposal = SRBF_RIS_PROPOSAL;
+#else
     r.b = brdfShading(SCENE_ARG m, wo, proposal, r.target == kRisTargetSrbf, envLobes);
+#endif
     return r;
 }
 

@@ -6,6 +6,7 @@
 #include <optional>
 #include <cstddef>
 #include <cmath>
+#include <limits>
 #include <span>
 #include <string>
 #include <vector>
@@ -335,20 +336,29 @@ void setSrbfLobes(PreparedScene& p, const std::vector<SrbfLobe>& envWorld,
     });
     p.envLobeCount = std::uint32_t(envWorld.size());
     p.brdfLobeMaxSharpness = 0.0f;
+    p.brdfBinMinSharpness = std::numeric_limits<float>::infinity();
     p.srbfLobesSet = true;
     p.envLobesSorted = true;
     for (std::size_t m = 0; m < p.materials.size(); ++m) {
         p.materials[m].firstLobe = p.materials[m].lobeBins = p.materials[m].lobesPerBin = 0u;
-        if (m >= materialBins.size() || materialBins[m].empty()) continue;
+        const bool measured = p.materials[m].kind != kMaterialLambert;
+        if (m >= materialBins.size() || materialBins[m].empty()) {
+            if (measured) p.brdfBinMinSharpness = -1.0f;
+            continue;
+        }
         const auto& bins = materialBins[m];
         const std::size_t perBin = bins[0].size();
         const std::uint32_t first = std::uint32_t(p.lobes.size()) - p.envLobeCount;
         for (const auto& bin : bins) {
             if (bin.size() != perBin) throw std::invalid_argument("setSrbfLobes: theta_o bins with different lobe counts");
+            float sharpest = 0.0f;
             for (const SrbfLobe& l : bin) {
                 p.lobes.push_back(toGpu(l, "BRDF"));
-                if (p.materials[m].kind != kMaterialLambert && luminance(l.rgb) > 0.0f)
-                    p.brdfLobeMaxSharpness = std::max(p.brdfLobeMaxSharpness, l.sharpness);
+                if (luminance(l.rgb) > 0.0f) sharpest = std::max(sharpest, l.sharpness);
+            }
+            if (measured) {
+                p.brdfLobeMaxSharpness = std::max(p.brdfLobeMaxSharpness, sharpest);
+                p.brdfBinMinSharpness = std::min(p.brdfBinMinSharpness, sharpest);
             }
         }
         p.materials[m].firstLobe = first;

@@ -28,6 +28,9 @@ struct PreparedScene {
     bool envLobesSorted = false;    // in decreasing sgLogIntegralBound (setSrbfLobes sorts them)
     bool srbfLobesSet = false;      // setSrbfLobes was called (a black map has no env lobes)
     float brdfLobeMaxSharpness = 0.0f;  // the sharpest (non-black) BRDF lobe of the measured materials
+    // The least over the measured (and RGL) materials' theta_o bins of each bin's sharpest lobe
+    // (brdfBinMaxSharpness): -1 if one has no lobes, infinity if the scene has no such material.
+    float brdfBinMinSharpness = 0.0f;
     scene::Camera camera;
 
     SceneView view() const {

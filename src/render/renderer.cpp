@@ -17,6 +17,7 @@
 #include "spv/render_env.spv.h"
 #include "spv/render_mis.spv.h"
 #include "spv/render_ris.spv.h"
+#include "spv/render_srbf_ris.spv.h"
 #include "spv/render_srbf.spv.h"
 #include "spv/render_norgl.spv.h"
 #include "spv/render_brdf_norgl.spv.h"
@@ -25,6 +26,7 @@
 #include "spv/render_env_norgl.spv.h"
 #include "spv/render_mis_norgl.spv.h"
 #include "spv/render_ris_norgl.spv.h"
+#include "spv/render_srbf_ris_norgl.spv.h"
 #include "spv/render_srbf_norgl.spv.h"
 #include "spv/render_lambert.spv.h"
 #include "spv/render_brdf_lambert.spv.h"
@@ -33,6 +35,7 @@
 #include "spv/render_env_lambert.spv.h"
 #include "spv/render_mis_lambert.spv.h"
 #include "spv/render_ris_lambert.spv.h"
+#include "spv/render_srbf_ris_lambert.spv.h"
 #include "spv/render_srbf_lambert.spv.h"
 
 namespace srbf::render {
@@ -115,25 +118,32 @@ const MethodInfo kMethods[] = {
 };
 const KernelSource kAnyKernel = SRBF_KERNEL(render);
 const KernelSource kProductsKernel = SRBF_KERNEL(render_srbf);
+const KernelSource kSrbfRisKernel = SRBF_KERNEL(render_srbf_ris);
 #undef SRBF_KERNEL
 #undef SRBF_NO_KERNEL
 #undef SRBF_SPIRV
-// Renderer::kernels_ slots: the any kernel, the products kernel, then each method's.
-constexpr std::size_t kKernelSlots = 2 + std::size(kMethods);
+// Renderer::kernels_ slots: the any kernel, the products kernel, srbf's ris kernel, then each method's.
+constexpr std::size_t kKernelSlots = 3 + std::size(kMethods);
 
-// The kernel slot of a pass with these options and push constants (makeRenderPush's).
-std::size_t kernelFor(const RenderOptions& options, const RenderPush& pc) {
+// The kernel slot of a pass with these options and push constants (makeRenderPush's) on this scene.
+std::size_t kernelFor(const RenderOptions& options, const RenderPush& pc, const PreparedScene& scene) {
     if (options.aov != kAovNone) return 0;
     if (options.method == kMethodSrbf && options.srbfTechnique == kSrbfProducts) return 1;
     // render_ris.comp is compiled for the true target alone (SRBF_RIS_TARGET).
     if (pc.method == kMethodRis && (pc.risSettings & 0xffu) != kRisTargetTrue) return 0;
+    // render_srbf_ris.comp also for the lobe proposal alone, which is the table's sampler only at
+    // Lambert points: where no measured material's bin is broad (with its lobes all broader than
+    // the minimum sharpness, the point would sample the table in risSample's mis mode).
+    if (options.method == kMethodSrbf && pc.method == kMethodRis && ((pc.risSettings >> 8u) & 0xffu) == kRisProposalSrbf &&
+        scene.brdfBinMinSharpness >= pc.minBrdfSharpness)
+        return 2;
     for (std::size_t i = 0; i < std::size(kMethods); ++i)
-        if (kMethods[i].id == pc.method && kMethods[i].kernel.name) return 2 + i;
+        if (kMethods[i].id == pc.method && kMethods[i].kernel.name) return 3 + i;
     return 0;
 }
 
 const KernelSource& kernelSource(std::size_t slot) {
-    return slot == 0 ? kAnyKernel : slot == 1 ? kProductsKernel : kMethods[slot - 2].kernel;
+    return slot == 0 ? kAnyKernel : slot == 1 ? kProductsKernel : slot == 2 ? kSrbfRisKernel : kMethods[slot - 3].kernel;
 }
 
 // The head of render_body.glsl's Progress buffer (a done count per pixel follows).
@@ -305,7 +315,7 @@ double Renderer::renderPass(gpu::Buffer& accum, const RenderOptions& options, st
     buffers[kBindLobes] = &lobes_;
     buffers[kBindProgress] = &progress_;
     buffers[kBindRgl] = &rgl_;
-    gpu::Kernel& passKernel = kernel(kernelFor(options, pc));
+    gpu::Kernel& passKernel = kernel(kernelFor(options, pc, scene_));
     // lavapipe ends a shader invocation's loops after 65,535 iterations in all; the pixels that
     // ran out keep the samples they finished, and dispatching again resumes them (render_body.glsl).
     double ms = 0.0;
