@@ -76,7 +76,8 @@ gpu::Buffer storage(gpu::Context& ctx, const std::vector<T>& items) {
 // The render kernels (Renderer::kernel): render.comp takes any method and the AOVs; each
 // method's own kernel (render_<method>.comp) cannot take the others' branches, and is faster
 // for it (lavapipe runs both sides of every branch); render_srbf.comp holds srbf's products
-// technique. The method is a #define in each file rather than a specialization constant of one:
+// technique, render_srbf_ris.comp its ris technique where kernelFor allows (else render_ris.comp
+// runs it). The method is a #define in each file rather than a specialization constant of one:
 // lavapipe ran the specialized pipelines slower (README, Layout).
 // A kernel, its variant without the RGL materials' code (for scenes that have none), and its
 // variant for scenes of Lambert materials alone.
