@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdio>
 #include <random>
+#include <span>
 #include <vector>
 
 #include "accel/bvh.h"
@@ -102,6 +103,7 @@ std::vector<Hit> traceGpu(const Accel& a, const std::vector<Ray>& rays, bool any
 
 // The parameter: the wide layout (else the binary one).
 class TraceTest : public test::GpuTest, public ::testing::WithParamInterface<bool> {};
+class WideBvhDeepStack : public test::GpuTest {};
 
 }  // namespace
 
@@ -291,7 +293,95 @@ TEST(WideBvh, QuantizedBoxesContainTheirTriangles) {
     std::sort(seen.begin(), seen.end());
     ASSERT_EQ(seen.size(), m.triangles.size());
     for (std::size_t i = 0; i < seen.size(); ++i) EXPECT_EQ(seen[i], i);
-    EXPECT_LE(bvh.stats.stackDepth, kBvhStackSize);
+    EXPECT_LE(bvh.stats.stackDepth, kWideBvhStackSize);
+}
+
+// Nested square tubes around the x axis, tube k at x in [2^-k, 1.5 * 2^-k] with half-width
+// 2^-k, and a target across the axis beyond the largest: the SAH splits off a few tubes per
+// level, so the wide tree is a chain with interior siblings at every node, and its traversal
+// needs a deep stack.
+TestMesh nestedTubes(int tubes) {
+    TestMesh m;
+    m.positions = {vec3(1.25f, -0.25f, -0.25f), vec3(1.25f, 0.5f, -0.25f), vec3(1.25f, -0.25f, 0.5f)};
+    m.triangles = {uvec3(0, 1, 2)};
+    for (int k = 0; k < tubes; ++k) {
+        const float x0 = std::ldexp(1.0f, -k), x1 = 1.5f * x0, r = x0;
+        for (int side = 0; side < 4; ++side) {
+            // The wall at y = +-r (sides 0, 1) or z = +-r (2, 3), two triangles.
+            auto at = [&](float x, float u) {
+                const float w = side % 2 == 0 ? r : -r;
+                return side < 2 ? vec3(x, w, u) : vec3(x, u, w);
+            };
+            const std::uint32_t b = std::uint32_t(m.positions.size());
+            for (vec3 p : {at(x0, -r), at(x1, -r), at(x1, r), at(x0, r)}) m.positions.push_back(p);
+            m.triangles.push_back(uvec3(b, b + 1, b + 2));
+            m.triangles.push_back(uvec3(b, b + 2, b + 3));
+        }
+    }
+    return m;
+}
+
+// Rays from points on the axis (at any scale) towards random points on the mesh, and rays along
+// the axis from inside the smallest tubes: those descend the whole chain first (its nodes are
+// nearer than their siblings), pushing an entry per level, and hit the target, which only the
+// deepest entry of the stack leads to.
+std::vector<Ray> tubeRays(const TestMesh& m, int count, unsigned seed) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<float> u(0.0f, 1.0f);
+    std::vector<Ray> rays(count);
+    for (int i = 0; i < count / 4; ++i) {
+        const vec3 origin(std::ldexp(u(rng), -40), std::ldexp(u(rng) - 0.5f, -42), std::ldexp(u(rng) - 0.5f, -42));
+        rays[i] = Ray{origin, 0.0f, normalize(vec3(1.0f, std::ldexp(u(rng) - 0.5f, -44), 0.0f)), 1e30f};
+    }
+    for (Ray& r : std::span(rays).subspan(count / 4)) {
+        const uvec3 t = m.triangles[std::size_t(u(rng) * float(m.triangles.size())) % m.triangles.size()];
+        float a = u(rng), b = u(rng);
+        if (a + b > 1.0f) { a = 1.0f - a; b = 1.0f - b; }
+        const vec3 p0 = m.positions[t.x], p1 = m.positions[t.y], p2 = m.positions[t.z];
+        const vec3 target = p0 + a * (p1 - p0) + b * (p2 - p0);
+        const vec3 origin(std::ldexp(u(rng), -int(u(rng) * 24.0f)), 0.0f, 0.0f);  // on the axis, at any scale
+        r = Ray{origin, 0.0f, normalize(target - origin), 1e30f};
+    }
+    return rays;
+}
+
+// The wide traversal's stack lives in registers (wide_bvh.glsl): deep stacks traverse right on
+// the CPU and the GPU, and a tree that would need more entries than the registers hold is
+// rebuilt with median splits until it fits.
+TEST_F(WideBvhDeepStack, TraversalMatchesBruteForce) {
+    // 30 tubes: the SAH tree needs 16 entries, all the registers; 40: it would need 19, and the
+    // tree is rebuilt.
+    for (int tubes : {30, 40}) {
+        const TestMesh m = nestedTubes(tubes);
+        const Accel bvh(true, m.positions, m.triangles);
+        std::printf("%d tubes: stack %u, median splits from depth %u, binary depth %u\n", tubes, bvh.stats().stackDepth,
+                    bvh.stats().medianDepth, bvh.stats().maxDepth);
+        EXPECT_LE(bvh.stats().stackDepth, kWideBvhStackSize);
+        if (tubes == 30) EXPECT_GT(bvh.stats().stackDepth, 12u);
+        if (tubes == 40) EXPECT_LT(bvh.stats().medianDepth, accel::buildBvh(m.positions, m.triangles).stats.medianDepth);
+        const std::vector<Ray> rays = tubeRays(m, 4000, 3);
+        for (bool anyHit : {false, true}) {
+            const std::vector<Hit> gpuHits = traceGpu(bvh, rays, anyHit);
+            int wrongCpu = 0, wrongGpu = 0, hits = 0;
+            for (std::size_t i = 0; i < rays.size(); ++i) {
+                const Hit b = bruteForce(m, rays[i], anyHit);
+                const Hit c = bvh.trace(rays[i], anyHit);
+                hits += b.prim != kNoHit;
+                if (anyHit) {
+                    wrongCpu += (c.prim != kNoHit) != (b.prim != kNoHit);
+                    wrongGpu += (gpuHits[i].prim != kNoHit) != (b.prim != kNoHit);
+                } else {
+                    wrongCpu += c.prim != b.prim;
+                    wrongGpu += gpuHits[i].prim != b.prim;
+                }
+            }
+            std::printf("  %s: %d hits, %d wrong on the CPU, %d on the GPU\n", anyHit ? "any hit" : "closest hit", hits,
+                        wrongCpu, wrongGpu);
+            EXPECT_GT(hits, 3500);
+            EXPECT_EQ(wrongCpu, 0);
+            EXPECT_EQ(wrongGpu, 0);
+        }
+    }
 }
 
 INSTANTIATE_TEST_SUITE_P(Layouts, TraceTest, ::testing::Values(false, true),

@@ -41,9 +41,13 @@ const uint kWideBvhUnitTexels = 3u;
 const uint kWideBvhNoChild = 0xffffffffu;  // sort key of a child that is not an interior node hit
 // A stack entry holds the interior children of one node still to visit: base << 8 | count << 6
 // | their slots, two bits each from bit 0, nearest first (count 1..3); for any-hit rays, which
-// need no order, base << 8 | a mask of them. Hence units below 2^24 (the builder checks) and at
-// most one entry per node on the path from the root.
+// need no order, base << 8 | a mask of them. Hence units below 2^24 (the builder checks), no
+// entry is 0, and at most one entry per node on the path from the root.
 const uint kWideBvhMaxUnits = 1u << 24u;
+// The stack lives in registers (four uvec4), shifted by one entry on each push and pop: lavapipe
+// scatters an access to a per-invocation array lane by lane, which cost more than the shifts.
+// The builder keeps the entries traversal can need within this.
+const uint kWideBvhStackSize = 16u;
 
 // Child i's slab test, its box decoded from the node's bytes with integer operations:
 // distance to plane q = q * a + b, where a = 2^e * invDir and b = (origin - ray.origin) * invDir.
@@ -75,8 +79,8 @@ SRBF_FN void sortPair(INOUT(uint) a, INOUT(uint) b) {
 // Shaped for lavapipe as traceBvh is (8 invocations per SIMD program, both sides of every `if`
 // executed under a mask): the four child boxes are tested unconditionally, in straight-line
 // code; the interior children hit are ordered by a sorting network on packed keys (any hit: not
-// ordered, a mask), the nearest visited next and the others pushed as one entry (one stack write per node; lavapipe scatters a
-// per-invocation array access lane by lane); the leaves hit are gathered into one unit range (from the
+// ordered, a mask), the nearest visited next and the others pushed as one entry (one push per
+// node, on a stack in registers); the leaves hit are gathered into one unit range (from the
 // first hit leaf's first triangle to the last hit leaf's last: a leaf in between that was not
 // hit only costs its tests), and the inner loop runs until the lanes have such ranges (see the
 // break below), then one loop tests all lanes' triangles together.
@@ -85,8 +89,11 @@ SRBF_FN Hit traceWideBvh(BVH_PARAM Ray ray, bool anyHit) {
     RayShear sh = makeRayShear(ray.dir);
     vec3 invDir = safeInverse(ray.dir);
     bvec3 negDir = lessThan(invDir, vec3(0.0f));
-    uint stack[kBvhStackSize];  // entries as kWideBvhMaxUnits says
-    uint sp = 0u;
+    // The stack, top first (stack0.x), entries as kWideBvhMaxUnits says, 0 below the last.
+    uvec4 stack0 = uvec4(0u);
+    uvec4 stack1 = uvec4(0u);
+    uvec4 stack2 = uvec4(0u);
+    uvec4 stack3 = uvec4(0u);
     uint node = 0u;  // kBvhEmpty: traversal finished
     while (true) {
         // Up to two leaf ranges wait for the triangle loop: this lane's first, and the next.
@@ -134,24 +141,16 @@ SRBF_FN Hit traceWideBvh(BVH_PARAM Ray ray, bool anyHit) {
                 begin0 = leafBegin;
                 end0 = leafEnd;
             }
+            // The child to visit next (kBvhEmpty: none) and the entry to push (0: none).
+            uint child = kBvhEmpty;
+            uint entry = 0u;
             if (anyHit) {
                 // Any hit needs no order: the interior children hit as a mask, the lowest next,
                 // the others pushed as one entry (base << 8 | mask).
                 uint inner = hits & imask;
                 uint rest = inner & (inner - 1u);
-                if (rest != 0u) stack[sp++] = (base << 8u) | rest;
-                if (inner != 0u) {
-                    node = base + uint(findLSB(inner));
-                } else if (sp > 0u) {
-                    uint e = stack[sp - 1u];
-                    node = (e >> 8u) + uint(findLSB(e & 0xfu));
-                    if ((e & (e - 1u) & 0xfu) != 0u)
-                        stack[sp - 1u] = e & (e - 1u);
-                    else
-                        --sp;
-                } else {
-                    node = kBvhEmpty;
-                }
+                entry = rest != 0u ? (base << 8u) | rest : 0u;
+                child = inner != 0u ? base + uint(findLSB(inner)) : kBvhEmpty;
             } else {
                 // Interior children hit, nearest first.
                 uint k0 = wideChildKey(h0, imask, 0u, t0);
@@ -167,20 +166,38 @@ SRBF_FN Hit traceWideBvh(BVH_PARAM Ray ray, bool anyHit) {
                 uint rest = (k1 & 3u) | ((k2 & 3u) << 2u) | ((k3 & 3u) << 4u);
                 uint pushed = (k1 != kWideBvhNoChild ? 1u : 0u) + (k2 != kWideBvhNoChild ? 1u : 0u) +
                               (k3 != kWideBvhNoChild ? 1u : 0u);
-                if (pushed != 0u) stack[sp++] = (base << 8u) | (pushed << 6u) | rest;
-                if (k0 != kWideBvhNoChild) {
-                    node = base + (k0 & 3u);
-                } else if (sp > 0u) {
-                    uint e = stack[sp - 1u];
-                    node = (e >> 8u) + (e & 3u);
-                    uint left = ((e >> 6u) & 3u) - 1u;
-                    if (left != 0u)
-                        stack[sp - 1u] = (e & 0xffffff00u) | (left << 6u) | ((e & 0x3fu) >> 2u);
-                    else
-                        --sp;
+                entry = pushed != 0u ? (base << 8u) | (pushed << 6u) | rest : 0u;
+                child = k0 != kWideBvhNoChild ? base + (k0 & 3u) : kBvhEmpty;
+            }
+            if (entry != 0u) {
+                stack3 = uvec4(stack2.w, stack3.x, stack3.y, stack3.z);
+                stack2 = uvec4(stack1.w, stack2.x, stack2.y, stack2.z);
+                stack1 = uvec4(stack0.w, stack1.x, stack1.y, stack1.z);
+                stack0 = uvec4(entry, stack0.x, stack0.y, stack0.z);
+            }
+            if (child != kBvhEmpty) {
+                node = child;
+            } else if (stack0.x != 0u) {
+                // The top entry's next child; the entry is popped after its last.
+                uint e = stack0.x;
+                uint left = 0u;
+                if (anyHit) {
+                    node = (e >> 8u) + uint(findLSB(e & 0xfu));
+                    stack0.x = e & (e - 1u);
+                    left = stack0.x & 0xfu;
                 } else {
-                    node = kBvhEmpty;
+                    node = (e >> 8u) + (e & 3u);
+                    left = ((e >> 6u) & 3u) - 1u;
+                    stack0.x = (e & 0xffffff00u) | (left << 6u) | ((e & 0x3fu) >> 2u);
                 }
+                if (left == 0u) {
+                    stack0 = uvec4(stack0.y, stack0.z, stack0.w, stack1.x);
+                    stack1 = uvec4(stack1.y, stack1.z, stack1.w, stack2.x);
+                    stack2 = uvec4(stack2.y, stack2.z, stack2.w, stack3.x);
+                    stack3 = uvec4(stack3.y, stack3.z, stack3.w, 0u);
+                }
+            } else {
+                node = kBvhEmpty;
             }
             // Speculative traversal (Aila and Laine 2009): a lane holding a leaf range goes on
             // down the tree until every lane in the subgroup holds one, or it holds two.

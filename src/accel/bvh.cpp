@@ -52,11 +52,14 @@ struct BuildNode {
 
 constexpr int kBins = 16;
 constexpr std::uint32_t kMaxDepth = kBvhStackSize - 2;
+constexpr std::uint32_t kDefaultMedianDepth = kMaxDepth - 8;
 constexpr std::uint32_t kMaxFirst = (1u << 26) - 1;
 
 class Builder {
 public:
-    Builder(std::vector<Prim>& prims, const BvhBuildOptions& options) : prims_(prims), options_(options) {}
+    // Splits from medianDepth down are at the median, which bounds the tree's depth below there.
+    Builder(std::vector<Prim>& prims, const BvhBuildOptions& options, std::uint32_t medianDepth)
+        : prims_(prims), options_(options), medianDepth_(medianDepth) {}
 
     std::vector<BuildNode> nodes;
     std::uint32_t maxDepth = 0;
@@ -86,9 +89,8 @@ public:
 
 private:
     // Chooses the binned-SAH split over all three axes. Returns false to make a leaf (when that
-    // is cheaper and allowed); otherwise partitions prims and writes the split position. Deep
-    // in the tree (close to the traversal stack limit) it splits at the median instead, which
-    // bounds the depth.
+    // is cheaper and allowed); otherwise partitions prims and writes the split position. From
+    // medianDepth on it splits at the median instead, which bounds the depth.
     bool splitSah(std::uint32_t first, std::uint32_t count, const Box& box, const Box& centroids, std::uint32_t depth,
                   std::uint32_t& mid) {
         const vec3 extent = centroids.hi - centroids.lo;
@@ -140,7 +142,7 @@ private:
 
         auto begin = prims_.begin() + first;
         auto end = begin + count;
-        const bool median = bestAxis < 0 || depth + 1 >= kMaxDepth - 8;
+        const bool median = bestAxis < 0 || depth + 1 >= medianDepth_;
         if (!median) {
             const float scale = float(kBins) / extent[bestAxis];
             const float lo = centroids.lo[bestAxis];
@@ -160,6 +162,7 @@ private:
 
     std::vector<Prim>& prims_;
     BvhBuildOptions options_;
+    std::uint32_t medianDepth_;
 };
 
 std::uint32_t floatBits(float f) { return glm::floatBitsToUint(f); }
@@ -171,7 +174,8 @@ struct Tree {
     std::uint32_t maxDepth = 0;
 };
 
-Tree buildTree(std::span<const vec3> positions, std::span<const uvec3> triangles, const BvhBuildOptions& options) {
+Tree buildTree(std::span<const vec3> positions, std::span<const uvec3> triangles, const BvhBuildOptions& options,
+               std::uint32_t medianDepth = kDefaultMedianDepth) {
     if (!(options.traversalCost >= 0.0f) || options.minLeaf > kBvhMaxLeafSize)
         throw std::invalid_argument("BVH: traversal cost must be >= 0 and the minimum leaf size at most " +
                                     std::to_string(kBvhMaxLeafSize));
@@ -192,7 +196,7 @@ Tree buildTree(std::span<const vec3> positions, std::span<const uvec3> triangles
         }
         prims[i] = Prim{b, 0.5f * (b.lo + b.hi), std::uint32_t(i)};
     }
-    Builder builder(prims, options);
+    Builder builder(prims, options, medianDepth);
     if (!prims.empty()) builder.build(0, std::uint32_t(prims.size()), 0);
     tree.nodes = std::move(builder.nodes);
     tree.maxDepth = builder.maxDepth;
@@ -259,6 +263,7 @@ Bvh buildBvh(std::span<const vec3> positions, std::span<const uvec3> triangles, 
     BvhStats& s = bvh.stats;
     s.nodes = gpuNodes;
     s.maxDepth = tree.maxDepth;
+    s.medianDepth = kDefaultMedianDepth;
     if (!nodes.empty() && nodes[0].box.area() > 0.0f) {
         const float rootArea = nodes[0].box.area();
         for (const BuildNode& n : nodes) {
@@ -309,12 +314,9 @@ struct GridAxis {
     }
 };
 
-}  // namespace
-
-WideBvh buildWideBvh(std::span<const vec3> positions, std::span<const uvec3> triangles,
+// The tree collapsed into the wide layout, with its stats but the build time.
+WideBvh collapseTree(const Tree& tree, std::span<const vec3> positions, std::span<const uvec3> triangles,
                      const BvhBuildOptions& options) {
-    const auto start = std::chrono::steady_clock::now();
-    const Tree tree = buildTree(positions, triangles, options);
     const std::vector<BuildNode>& nodes = tree.nodes;
     WideBvh bvh;
 
@@ -420,9 +422,6 @@ WideBvh buildWideBvh(std::span<const vec3> positions, std::span<const uvec3> tri
             if (id >= 0 && !nodes[std::size_t(id)].leaf()) deepest = std::max(deepest, need[firstChild[k] + inner++]);
         need[k] = (inner > 1 ? 1 : 0) + deepest;
     }
-    if (need[0] > kBvhStackSize)
-        throw std::runtime_error("BVH: wide traversal would need " + std::to_string(need[0]) + " stack entries (at most " +
-                                 std::to_string(kBvhStackSize) + ")");
 
     BvhStats& s = bvh.stats;
     s.nodes = std::uint32_t(order.size());
@@ -444,7 +443,27 @@ WideBvh buildWideBvh(std::span<const vec3> positions, std::span<const uvec3> tri
                 }
             }
     }
-    s.buildMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+    return bvh;
+}
+
+}  // namespace
+
+WideBvh buildWideBvh(std::span<const vec3> positions, std::span<const uvec3> triangles,
+                     const BvhBuildOptions& options) {
+    const auto start = std::chrono::steady_clock::now();
+    // The SAH tree, rebuilt with median splits from ever shallower depths while its traversal
+    // would need more stack than the registers hold (meshes of millions of triangles need 10).
+    WideBvh bvh;
+    for (std::uint32_t medianDepth : {kDefaultMedianDepth, 24u, 16u, 8u, 0u}) {
+        bvh = collapseTree(buildTree(positions, triangles, options, medianDepth), positions, triangles, options);
+        bvh.stats.medianDepth = medianDepth;
+        if (bvh.stats.stackDepth <= kWideBvhStackSize) break;
+    }
+    if (bvh.stats.stackDepth > kWideBvhStackSize)
+        throw std::runtime_error("BVH: wide traversal would need " + std::to_string(bvh.stats.stackDepth) +
+                                 " stack entries even with median splits (at most " + std::to_string(kWideBvhStackSize) +
+                                 ")");
+    bvh.stats.buildMs = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
     return bvh;
 }
 

@@ -19,7 +19,8 @@ struct BvhStats {
     std::uint32_t leaves = 0;
     std::uint32_t maxDepth = 0;
     double sahCost = 0.0;  // expected cost relative to one triangle test, traversal step = 1
-    std::uint32_t stackDepth = 0;  // wide layout: the most stack entries traversal can need
+    std::uint32_t stackDepth = 0;  // wide layout: the most stack entries traversal can need (<= kWideBvhStackSize)
+    std::uint32_t medianDepth = 0;  // splits from this depth on are at the median (wide: as rebuilt to fit the stack)
 };
 
 struct Bvh {
@@ -51,8 +52,9 @@ struct BvhBuildOptions {
 Bvh buildBvh(std::span<const glm::vec3> positions, std::span<const glm::uvec3> triangles,
              const BvhBuildOptions& options = {});
 
-// The same tree collapsed into the 4-wide layout. Also throws std::runtime_error when its
-// traversal could need more than kBvhStackSize stack entries.
+// The same tree collapsed into the 4-wide layout; where its traversal would need more than
+// kWideBvhStackSize stack entries, the tree is rebuilt with median splits from shallower depths
+// (std::runtime_error if even that needs more).
 WideBvh buildWideBvh(std::span<const glm::vec3> positions, std::span<const glm::uvec3> triangles,
                      const BvhBuildOptions& options = {});
 
