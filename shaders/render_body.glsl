@@ -36,14 +36,25 @@ layout(std430, binding = kBindAccum) buffer Accum { vec4 accum[]; };  // rgb sum
 layout(std430, binding = kBindProgress) buffer Progress { uint incomplete; uint stuck; uint pad0; uint pad1; uint done[]; };
 #include "lib/integrator.glsl"
 
+// The pixel list of a kFlagPixelList dispatch (R32UI): its length, then each pixel's place in
+// the region as x | y << 16 (Renderer::renderPass splits srbf's pixels between two kernels).
+layout(binding = kBindPixels) uniform usamplerBuffer uPixels;
+
 layout(local_size_x = 8, local_size_y = 8) in;
 layout(push_constant) uniform Push { RenderPush pc; };
 
 void main() {
     // The invocation's place in the region rendered (RenderPush.regionOrigin, .regionSize), which indexes
-    // the accumulation; the pixel's place in the image keys its samples.
+    // the accumulation; the pixel's place in the image keys its samples. A list dispatch takes
+    // 64 list entries per workgroup, in row-major order of its workgroups.
     uint origin = pc.regionOrigin, size = pc.regionSize;
     uvec2 local = gl_GlobalInvocationID.xy;
+    if ((pc.flags & kFlagPixelList) != 0u) {
+        uint entry = (gl_WorkGroupID.y * gl_NumWorkGroups.x + gl_WorkGroupID.x) * 64u + gl_LocalInvocationIndex;
+        if (entry >= texelFetch(uPixels, 0).x) return;
+        uint packed = texelFetch(uPixels, int(entry + 1u)).x;
+        local = uvec2(packed & 0xffffu, packed >> 16u);
+    }
     if (local.x >= (size & 0xffffu) || local.y >= (size >> 16u)) return;
     uvec2 pixel = local + uvec2(origin & 0xffffu, origin >> 16u);
     uint i = local.y * (size & 0xffffu) + local.x;

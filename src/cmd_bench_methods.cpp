@@ -81,9 +81,10 @@ Variant makeVariant(const std::string& spec, const render::RenderOptions& base) 
         v.options.srbfEnvShare = 0.0f;
         v.options.srbfMinBrdfSharpness = 0.0f;
         v.options.keepProducts = kMaxKeptProducts;
-    } else if (name == "srbf") {
+    } else if (name == "srbf" || name == "srbf-unsplit") {  // unsplit: every pixel in srbf's kernel
         v.options.method = kMethodSrbf;
         v.options.srbfTechnique = kSrbfRis;
+        v.options.srbfSplit = name == "srbf";
     } else {
         v.options.method = render::methodFromName(name);
         v.options.heuristic = kHeuristicPower;
@@ -261,7 +262,7 @@ void addBenchMethods(CLI::App& app) {
     addRenderArgs(cmd, args->common, false);
     cmd->add_option("--methods", args->methods,
                     "Comma-separated: any --method, mis-balance, srbf-products (the paper's product lobes with an env "
-                    "share), srbf-paper (no env share, products everywhere, n = 16); NAME+comp / NAME+nocomp turn MIS "
+                    "share), srbf-paper (no env share, products everywhere, n = 16), srbf-unsplit (srbf without --srbf-split); NAME+comp / NAME+nocomp turn MIS "
                     "compensation on / off (after an optional +pick2: two picks per sample), NAME:K sets ris/srbf/oracle candidates, NAME@SAMPLER its --sampler; the mis variants are the baselines")
         ->capture_default_str();
     cmd->add_option("--scale", args->scale, "Scale of the scene's image size (aspect kept)")

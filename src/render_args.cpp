@@ -69,6 +69,11 @@ void addRenderArgs(CLI::App* cmd, RenderArgs& args, bool withMethod) {
                     "--srbf-min-sharpness, use mis (with --srbf-compensation) or resample as elsewhere (ris)")
         ->capture_default_str()
         ->check(CLI::IsMember({"mis", "ris"}));
+    cmd->add_option("--srbf-split", args.srbfSplit,
+                    "srbf (ris technique, --srbf-broad mis): pixels whose centre sees the sky or a broad point render "
+                    "with mis's kernel, the others with srbf's (lavapipe runs every branch of a kernel under a mask, so "
+                    "one kernel for both makes every pixel pay for the resampling)")
+        ->capture_default_str();
     cmd->add_option("--keep", args.keep, "srbf (products): product lobes kept per shading point (n)")
         ->capture_default_str()
         ->check(CLI::Range(1u, kMaxKeptProducts));
@@ -143,6 +148,7 @@ render::RenderOptions renderOptions(const RenderArgs& args) {
     options.srbfProposal = args.srbfProposal == "table" ? kRisProposalTable : kRisProposalSrbf;
     options.srbfCompensation = args.srbfCompensation;
     options.srbfBroadToMis = args.srbfBroad == "mis";
+    options.srbfSplit = args.srbfSplit;
     options.oracleCandidates = args.oracleCandidates;
     if (args.candidates % 2 != 0 || args.oracleCandidates % 2 != 0)
         throw std::invalid_argument("--candidates and --oracle-candidates must be even");

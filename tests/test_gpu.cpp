@@ -247,7 +247,7 @@ TEST_F(GpuTest, LobeLibraryMatchesCpu) {
 
 TEST(Kernel, BindingsAreReadFromTheSpirv) {
     // A kernel's descriptor bindings come from its SPIR-V: a uniform texel buffer and a storage
-    // buffer here, each render kernel's 12 in render_layout.glsl's numbering; malformed code and
+    // buffer here, each render kernel's 13 in render_layout.glsl's numbering; malformed code and
     // resources of another set are refused, naming the kernel.
     using Bindings = std::vector<std::pair<std::uint32_t, VkDescriptorType>>;
     EXPECT_EQ(gpu::descriptorBindings("test_texel", spirv(kSpv_test_texel, sizeof(kSpv_test_texel))),
@@ -258,7 +258,7 @@ TEST(Kernel, BindingsAreReadFromTheSpirv) {
     for (const auto& [binding, type] : render) {
         const bool texels = binding == kBindBvhNodes || binding == kBindBvhTris || binding == kBindEnvTexels ||
                             binding == kBindDist || binding == kBindBrdfTexels || binding == kBindLobes ||
-                            binding == kBindRgl;
+                            binding == kBindRgl || binding == kBindPixels;
         EXPECT_EQ(type, texels ? texel : storage) << "binding " << binding;
     }
     std::vector<std::uint32_t> cut(kSpv_test_texel, kSpv_test_texel + 40);

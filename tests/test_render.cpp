@@ -128,12 +128,18 @@ void expectGpuMatchesCpu(render::PreparedScene& prepared, render::Renderer& rend
     const scene::Camera& cam = prepared.camera;
     int differing = 0;
     double worst = 0.0, meanGpu = 0.0, meanCpu = 0.0;
+    // srbf's pixel split: the pixels it gives mis's kernel run mis with srbf's push constants.
+    const RenderPush first = render::makeRenderPush(prepared, options, 0, 2);
+    const std::vector<std::uint8_t> broad =
+        render::srbfSplits(options, first) ? render::srbfBroadPixels(prepared, first) : std::vector<std::uint8_t>();
     for (int y = 0; y < cam.height; ++y)
         for (int x = 0; x < cam.width; ++x) {
             vec4 sum(0.0f);
             for (std::uint32_t k = 0; k < options.spp; k += 2) {
                 std::uint32_t done = 0;
-                sum += renderPixelPass(view, render::makeRenderPush(prepared, options, k, 2), uvec2(x, y), 0u, done);
+                RenderPush pc = render::makeRenderPush(prepared, options, k, 2);
+                if (!broad.empty() && broad[std::size_t(y) * cam.width + x]) pc.method = kMethodMis;
+                sum += renderPixelPass(view, pc, uvec2(x, y), 0u, done);
             }
             const float* g = gpuImg.texel(x, y);
             double e = 0.0;
@@ -202,6 +208,7 @@ TEST_F(RenderTest, GpuMatchesCpuReference) {
         std::uint32_t picks = 0;  // 0: the methods' defaults
         std::uint32_t sampler = kSamplerSobolJoint;
         float minSharpness = 20.0f;
+        bool split = true;
     };
     auto optionsOf = [](const Case& tc) {
         render::RenderOptions options{.method = tc.method, .aov = kAovNone, .spp = 4, .sppPerPass = 2, .sampler = tc.sampler,
@@ -209,6 +216,7 @@ TEST_F(RenderTest, GpuMatchesCpuReference) {
                                       .risTarget = tc.target, .srbfTarget = tc.target, .srbfProposal = tc.proposal,
                                       .oracleCandidates = 16};
         options.srbfMinBrdfSharpness = tc.minSharpness;
+        options.srbfSplit = tc.split;
         if (tc.picks > 0) options.risPicks = options.srbfPicks = tc.picks;
         return options;
     };
@@ -222,7 +230,8 @@ TEST_F(RenderTest, GpuMatchesCpuReference) {
                           Case{kMethodMis, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, false, 0, kSamplerIndependent},
                           Case{kMethodMis, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, false, 0, kSamplerSobol},
                           Case{kMethodSrbf, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, false, 0, kSamplerSobol},
-                          Case{kMethodSrbf, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, false, 0, kSamplerSobolJoint, 5.0f}})
+                          Case{kMethodSrbf, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, false, 0, kSamplerSobolJoint, 5.0f},
+                          Case{kMethodSrbf, kSrbfRis, kRisTargetTrue, kRisProposalSrbf, false, 0, kSamplerSobolJoint, 20.0f, false}})
         expectGpuMatchesCpu(prepared, renderer, optionsOf(tc), "measured occluder");
 
     std::fill(s.mesh.material.begin(), s.mesh.material.end(), 0u);
@@ -336,7 +345,7 @@ TEST_F(RenderTest, SrbfAtBroadPointsOfAMixedSceneIsCompensatedMis) {
     render::setSrbfLobes(prepared, {{vec3(-1, 1, 0), 1.0f, vec3(0.3f)}}, {lambert, sharp});
     render::Renderer renderer(test::gpuContext(), prepared);
     const io::Image mis = renderer.render({.method = kMethodMis, .spp = 8, .misCompensation = true});
-    const io::Image srbf = renderer.render({.method = kMethodSrbf, .spp = 8});
+    const io::Image srbf = renderer.render({.method = kMethodSrbf, .spp = 8, .srbfSplit = false});
     const io::Image prim = renderer.render({.method = kMethodMis, .aov = kAovPrimitive, .spp = 1});
     // Pixels two or more columns left of the middle see only the Lambert half (or the map).
     double worstLeft = 0.0, rightDiff = 0.0;
@@ -356,6 +365,45 @@ TEST_F(RenderTest, SrbfAtBroadPointsOfAMixedSceneIsCompensatedMis) {
     EXPECT_GT(left, size * size / 8);
     EXPECT_LT(worstLeft, 1e-5);
     EXPECT_GT(rightDiff, 0.0);  // the garnet half is resampled
+
+    // The split (--srbf-split, the default) renders the pixels whose centre and neighbours'
+    // centres are broad or see the map in mis's kernel, the others in srbf's, with the same
+    // samples: where a pixel's neighbourhood is all Lambert it is mis's pixel, where all garnet
+    // srbf's unsplit one. Bands and crops (their own pixel lists) give the same pixels.
+    const io::Image split = renderer.render({.method = kMethodSrbf, .spp = 8});
+    auto allOn = [&](int x, int y, bool garnet) {
+        for (int dy = -1; dy <= 1; ++dy)
+            for (int dx = -1; dx <= 1; ++dx) {
+                const int u = std::clamp(x + dx, 0, size - 1), v = std::clamp(y + dy, 0, size - 1);
+                const float p = prim.texel(u, v)[0];
+                if (p < 0.0f || (s.mesh.material[std::size_t(p)] == 1u) != garnet) return false;
+            }
+        return true;
+    };
+    int lambertPixels = 0, garnetPixels = 0;
+    for (int y = 0; y < size; ++y)
+        for (int x = 0; x < size; ++x) {
+            const bool onLambert = allOn(x, y, false), onGarnet = allOn(x, y, true);
+            lambertPixels += onLambert;
+            garnetPixels += onGarnet;
+            for (int c = 0; c < 3; ++c) {
+                if (onLambert) {
+                    EXPECT_EQ(split.texel(x, y)[c], mis.texel(x, y)[c]) << x << ", " << y;
+                }
+                if (onGarnet) {
+                    EXPECT_EQ(split.texel(x, y)[c], srbf.texel(x, y)[c]) << x << ", " << y;
+                }
+            }
+        }
+    EXPECT_GT(lambertPixels, size * size / 10);
+    EXPECT_GT(garnetPixels, size * size / 10);
+    render::RenderOptions banded{.method = kMethodSrbf, .spp = 8, .maxBandPixels = 5 * size + 3};
+    EXPECT_EQ(renderer.render(banded).rgb, split.rgb);
+    banded.crop = glm::uvec4(3, 2, 20, 21);
+    const io::Image crop = renderer.render(banded);
+    for (int y = 0; y < crop.height; ++y)
+        for (int x = 0; x < crop.width; ++x)
+            for (int c = 0; c < 3; ++c) ASSERT_EQ(crop.texel(x, y)[c], split.texel(x + 3, y + 2)[c]) << x << ", " << y;
 }
 
 TEST(PreparedScene, MaterialsNamingOneFileShareItsTable) {

@@ -36,6 +36,24 @@ SRBF_FN vec3 directLight(SCENE_PARAM SurfacePoint s, MaterialGpu m, vec3 wo, uin
     return weight * f * wiL.z * envRadiance(SCENE_ARG envCount, wi) / pdf;
 }
 
+// Where srbf's ris technique takes risSample's mis mode (kFlagBroadToMis): a Lambert point, or
+// one whose theta_o bin's fitted lobes are all broader than RenderPush.minBrdfSharpness.
+SRBF_FN bool srbfPointIsBroad(SCENE_PARAM RenderPush pc, MaterialGpu m, vec3 wo) {
+    return m.kind == kMaterialLambert || brdfBinMaxSharpness(SCENE_ARG m, wo, pc.envLobes) < pc.minBrdfSharpness;
+}
+
+// Whether the centre of `pixel` sees the sky, the back of a surface or a broad point
+// (srbfPointIsBroad): Renderer::renderPass renders such pixels of srbf with mis's kernel, which
+// is the same estimator there without the resampling code that lavapipe runs for every lane.
+SRBF_FN bool srbfPixelIsBroad(SCENE_PARAM RenderPush pc, uvec2 pixel) {
+    Ray ray = cameraRay(pc, vec2(pixel) + vec2(0.5f));
+    Hit hit = traceWideBvh(SCENE_BVH ray, false);
+    if (hit.prim == kNoHit) return true;
+    SurfacePoint s = surfacePoint(SCENE_ARG ray, hit);
+    vec3 wo = frameToLocal(s.ns, -ray.dir);
+    return !(wo.z > 0.0f) || srbfPointIsBroad(SCENE_ARG pc, SCENE_MATERIAL(s.material), wo);
+}
+
 // One sample of pixel `pixel`: returns radiance (rgb) for the estimators, or the AOV value.
 // Non-finite results are replaced by 0 (w = 1 flags that it happened).
 //
@@ -113,8 +131,7 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
         // resampling to find that MIS does not (on a Lambert scene even the oracle is close to
         // compensated mis, at several times its cost; README), so the point uses mis, with the
         // table's BRDF sampling (risSample's mis mode).
-        bool broad = (pc.flags & kFlagBroadToMis) != 0u &&
-                     (m.kind == kMaterialLambert || brdfBinMaxSharpness(SCENE_ARG m, wo, pc.envLobes) < pc.minBrdfSharpness);
+        bool broad = (pc.flags & kFlagBroadToMis) != 0u && srbfPointIsBroad(SCENE_ARG pc, m, wo);
         RisShading r = risShading(SCENE_ARG s, m, wo, pc.risSettings & 0xffu, broad ? kRisProposalTable : (pc.risSettings >> 8u) & 0xffu,
                                   pc.envLobes, broad ? (compensated ? 1u : 0u) : pc.risCandidates >> 16u, broad, heuristic);
         result = risSample(SCENE_ARG r, envCount, pc.risCandidates & 0xffffu, (pc.risSettings >> 16u) + 1u, stream);

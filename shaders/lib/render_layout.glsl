@@ -92,6 +92,7 @@ const uint kFlagMisCompensation = 2u;   // mis, brdf-srbf: env sampling from the
 const uint kFlagNoShadows = 4u;         // cosine, env, brdf, mis: no shadow rays (the unshadowed image, for the benchmark)
 const uint kFlagBroadToMis = 8u;        // ris: mis where the BRDF is broad (renderSample; srbf's ris technique)
 const uint kFlagResumePass = 16u;       // the pass's samples resume at each pixel's progress (render_body.glsl)
+const uint kFlagPixelList = 32u;        // the dispatch renders the pixels of its list (kBindPixels), not the region's grid
 const uint kSamplerShift = 8u;          // RenderPush.flags >> kSamplerShift & 0xff: kSampler* (rng.glsl)
 const uint kHeuristicBalance = 0u;
 const uint kHeuristicPower = 1u;
@@ -132,7 +133,8 @@ const uint kBindBrdfTexels = 8u;
 const uint kBindLobes = 9u;
 const uint kBindProgress = 10u;
 const uint kBindRgl = 11u;  // every RGL material's warps and tables (rgl_warp.glsl)
-const uint kRenderBindings = 12u;
+const uint kBindPixels = 12u;  // kFlagPixelList: the count, then the pixels' places in the region (x | y << 16)
+const uint kRenderBindings = 13u;
 
 struct RenderPush {
     vec3 eye;

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <array>
 #include <stdexcept>
+#include <thread>
 
 #include <glm/gtc/packing.hpp>
 
@@ -232,6 +233,7 @@ Renderer::Renderer(gpu::Context& context, const PreparedScene& scene)
       brdfTexels_(texels(context, rgbaTexels(scene.brdfTexels), VK_FORMAT_R32G32B32A32_SFLOAT)),
       lobes_(texels(context, scene.lobes, VK_FORMAT_R32G32B32A32_SFLOAT)),  // 2 texels per lobe
       rgl_(texels(context, scene.rgl, VK_FORMAT_R32_SFLOAT)),
+      noPixels_(texels(context, std::vector<std::uint32_t>{0u}, VK_FORMAT_R32_UINT)),
       kernels_(kKernelSlots) {
     const std::uint64_t limit = context.info().maxTexelBufferElements;
     if (scene.dist.size() > limit)
@@ -284,6 +286,35 @@ gpu::Kernel& Renderer::kernel(std::size_t slot) {
     return *kernels_[slot];
 }
 
+std::vector<std::uint8_t> srbfBroadPixels(const PreparedScene& scene, const RenderPush& pc) {
+    std::vector<std::uint8_t> centres(std::size_t(pc.width) * pc.height, 0);
+    const SceneView view = scene.view();
+    const unsigned threads = std::max(1u, std::min(8u, std::thread::hardware_concurrency()));
+    std::vector<std::thread> pool;
+    for (unsigned t = 0; t < threads; ++t)
+        pool.emplace_back([&, t] {
+            for (std::uint32_t y = t; y < pc.height; y += threads)
+                for (std::uint32_t x = 0; x < pc.width; ++x)
+                    centres[std::size_t(y) * pc.width + x] = srbfPixelIsBroad(view, pc, glm::uvec2(x, y)) ? 1 : 0;
+        });
+    for (std::thread& th : pool) th.join();
+    // A pixel beside a sharp centre is sharp too: its samples, jittered over the pixel, may
+    // reach the sharp surface (silhouettes, material edges), where mis is the worse technique
+    // (grazing highlights of the sun on the Cayman sphere's rim).
+    std::vector<std::uint8_t> broad = centres;
+    for (std::uint32_t y = 0; y < pc.height; ++y)
+        for (std::uint32_t x = 0; x < pc.width; ++x)
+            for (std::uint32_t v = y > 0 ? y - 1 : 0; v <= std::min(y + 1, pc.height - 1); ++v)
+                for (std::uint32_t u = x > 0 ? x - 1 : 0; u <= std::min(x + 1, pc.width - 1); ++u)
+                    if (!centres[std::size_t(v) * pc.width + u]) broad[std::size_t(y) * pc.width + x] = 0;
+    return broad;
+}
+
+bool srbfSplits(const RenderOptions& options, const RenderPush& pc) {
+    return options.srbfSplit && options.method == kMethodSrbf && options.aov == kAovNone && pc.method == kMethodRis &&
+           (pc.flags & kFlagBroadToMis) != 0u;
+}
+
 double Renderer::renderPass(gpu::Buffer& accum, const RenderOptions& options, std::uint32_t firstSample,
                             std::uint32_t samples) {
     const scene::Camera& cam = scene_.camera;
@@ -316,15 +347,48 @@ double Renderer::renderPass(gpu::Buffer& accum, const RenderOptions& options, st
     buffers[kBindLobes] = &lobes_;
     buffers[kBindProgress] = &progress_;
     buffers[kBindRgl] = &rgl_;
-    gpu::Kernel& passKernel = kernel(kernelFor(options, pc, scene_));
+    buffers[kBindPixels] = &noPixels_;
+    // The pass's dispatches: the region's grid, or with srbf's split the pixels whose centres are
+    // sharp in srbf's kernel and the others in mis's, each a list (render_body.glsl). At a broad
+    // point srbf's ris technique is compensated mis (risSample's mis mode), so the split changes
+    // which estimator a sample uses only where its point and its pixel's centre differ; both
+    // are unbiased.
+    struct Dispatch {
+        gpu::Kernel* kernel;
+        RenderPush pc;
+        const gpu::Buffer* pixels;
+        std::uint32_t groupsX, groupsY;
+    };
+    std::vector<Dispatch> dispatches;
+    if (srbfSplits(options, pc)) {
+        const SplitLists& lists = splitLists(pc, region);
+        auto listDispatch = [&](const RenderPush& p, const gpu::Buffer& list, std::uint32_t count) {
+            if (count == 0) return;
+            RenderPush lp = p;
+            lp.flags |= kFlagPixelList;
+            const std::uint32_t groups = gpu::groupsFor(count, kRenderGroupSize * kRenderGroupSize);
+            const std::uint32_t x = std::min(groups, 65535u);
+            dispatches.push_back({&kernel(kernelFor(options, lp, scene_)), lp, &list, x, gpu::groupsFor(groups, x)});
+        };
+        listDispatch(pc, lists.sharp, lists.sharpCount);
+        RenderPush mis = pc;
+        mis.method = kMethodMis;  // with srbf's compensation and heuristic, as makeRenderPush's all-broad case
+        listDispatch(mis, lists.broad, lists.broadCount);
+    } else {
+        dispatches.push_back({&kernel(kernelFor(options, pc, scene_)), pc, &noPixels_,
+                              gpu::groupsFor(std::uint64_t(region.z), kRenderGroupSize),
+                              gpu::groupsFor(std::uint64_t(region.w), kRenderGroupSize)});
+    }
     // lavapipe ends a shader invocation's loops after 65,535 iterations in all; the pixels that
     // ran out keep the samples they finished, and dispatching again resumes them (render_body.glsl).
     double ms = 0.0;
     for (;;) {
         const ProgressHead zero{};
         progress_.upload(&zero, sizeof(zero));
-        ms += passKernel.run(buffers, gpu::groupsFor(std::uint64_t(region.z), kRenderGroupSize),
-                             gpu::groupsFor(std::uint64_t(region.w), kRenderGroupSize), 1, &pc, sizeof(pc));
+        for (Dispatch& d : dispatches) {
+            buffers[kBindPixels] = d.pixels;
+            ms += d.kernel->run(buffers, d.groupsX, d.groupsY, 1, &d.pc, sizeof(d.pc));
+        }
         ProgressHead head;
         progress_.download(&head, sizeof(head));
         if (head.incomplete == 0) return ms;
@@ -332,9 +396,38 @@ double Renderer::renderPass(gpu::Buffer& accum, const RenderOptions& options, st
             throw std::runtime_error("one sample needs more loop iterations than this Vulkan driver runs per shader "
                                      "invocation (lavapipe: 65,535) at " + std::to_string(head.stuck) +
                                      " pixels; the scene or the method's settings are too heavy for it");
-        pc.flags |= kFlagResumePass;
+        for (Dispatch& d : dispatches) d.pc.flags |= kFlagResumePass;
         ++resumedDispatches_;
     }
+}
+
+const Renderer::SplitLists& Renderer::splitLists(const RenderPush& pc, glm::uvec4 region) {
+    // What srbfPixelIsBroad reads of the push constants: the camera, the image and the settings.
+    const std::vector<float> key = {pc.eye.x,     pc.eye.y,     pc.eye.z,         pc.right.x,  pc.right.y,
+                                    pc.right.z,   pc.up.x,      pc.up.y,          pc.up.z,     pc.forward.x,
+                                    pc.forward.y, pc.forward.z, pc.tanHalfFovY,   pc.aspect,   float(pc.width),
+                                    float(pc.height), float(pc.envLobes), pc.minBrdfSharpness};
+    if (key != splitKey_) {
+        splitKey_ = key;
+        splitLists_.clear();
+        broadPixels_ = srbfBroadPixels(scene_, pc);
+    }
+    for (const SplitLists& l : splitLists_)
+        if (l.region == region) return l;
+    std::vector<std::uint32_t> sharp{0u}, broad{0u};  // the length first
+    for (std::uint32_t y = 0; y < region.w; ++y)
+        for (std::uint32_t x = 0; x < region.z; ++x)
+            (broadPixels_[std::size_t(region.y + y) * pc.width + region.x + x] ? broad : sharp).push_back(x | y << 16);
+    SplitLists l;
+    l.region = region;
+    l.sharpCount = std::uint32_t(sharp.size() - 1);
+    l.broadCount = std::uint32_t(broad.size() - 1);
+    sharp[0] = l.sharpCount;
+    broad[0] = l.broadCount;
+    l.sharp = texels(context_, sharp, VK_FORMAT_R32_UINT);
+    l.broad = texels(context_, broad, VK_FORMAT_R32_UINT);
+    splitLists_.push_back(std::move(l));
+    return splitLists_.back();
 }
 
 io::Image Renderer::render(const RenderOptions& options, RenderStats* stats, const PassCallback& afterPass,

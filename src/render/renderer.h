@@ -39,6 +39,15 @@ io::Image aovPreview(const io::Image& aov, std::uint32_t kind);
 // Whether rendering with these options needs the fitted SRBF lobes (setSrbfLobes).
 bool needsSrbfLobes(const RenderOptions& options);
 
+// Whether a pass with these options and push constants (makeRenderPush's) splits its pixels
+// (RenderOptions::srbfSplit): those where srbfPixelIsBroad render with `pc` but method kMethodMis,
+// the others with `pc`.
+bool srbfSplits(const RenderOptions& options, const RenderPush& pc);
+// The split's classes, per pixel of the image (row-major): 1 where a pixel renders in mis's
+// kernel, that is where its centre and its neighbours' centres are all broad (srbfPixelIsBroad,
+// on the CPU; pc gives the camera and the settings).
+std::vector<std::uint8_t> srbfBroadPixels(const PreparedScene& scene, const RenderPush& pc);
+
 class Renderer {
 public:
     Renderer(gpu::Context& context, const PreparedScene& scene);
@@ -75,6 +84,19 @@ private:
     const PreparedScene& scene_;
     gpu::Buffer bvh_, attrs_, materials_, envTexels_, envmaps_, dist_, brdfTexels_, lobes_, rgl_;
     gpu::Buffer progress_;    // render_body.glsl's Progress, sized to the camera at each pass
+    gpu::Buffer noPixels_;    // kBindPixels of a dispatch without a pixel list
+    // srbf's pixel split (renderPass): the classification of the image's pixels (srbfPixelIsBroad)
+    // for the camera and settings of `splitKey`, and per region rendered its pixel lists (sharp,
+    // broad; kBindPixels) and their lengths.
+    struct SplitLists {
+        glm::uvec4 region;
+        gpu::Buffer sharp, broad;
+        std::uint32_t sharpCount = 0, broadCount = 0;
+    };
+    std::vector<float> splitKey_;
+    std::vector<std::uint8_t> broadPixels_;
+    std::vector<SplitLists> splitLists_;
+    const SplitLists& splitLists(const RenderPush& pc, glm::uvec4 region);
     std::uint32_t resumedDispatches_ = 0;  // since construction (RenderStats)
     // The render kernels (renderer.cpp's kernelFor slots), each created when a pass first needs it.
     std::vector<std::unique_ptr<gpu::Kernel>> kernels_;
