@@ -404,6 +404,15 @@ TEST_F(RenderTest, SrbfAtBroadPointsOfAMixedSceneIsCompensatedMis) {
     for (int y = 0; y < crop.height; ++y)
         for (int x = 0; x < crop.width; ++x)
             for (int c = 0; c < 3; ++c) ASSERT_EQ(crop.texel(x, y)[c], split.texel(x + 3, y + 2)[c]) << x << ", " << y;
+    // The classes follow the camera (the preview moves it between passes): after a move the
+    // renderer's image is a new renderer's.
+    const scene::Camera before = prepared.camera;
+    prepared.camera.eye += vec3(0.6f, 0.0f, 0.0f);
+    const io::Image moved = renderer.render({.method = kMethodSrbf, .spp = 8});
+    render::Renderer fresh(test::gpuContext(), prepared);
+    EXPECT_EQ(moved.rgb, fresh.render({.method = kMethodSrbf, .spp = 8}).rgb);
+    EXPECT_NE(moved.rgb, split.rgb);
+    prepared.camera = before;
 }
 
 TEST(PreparedScene, MaterialsNamingOneFileShareItsTable) {
