@@ -70,9 +70,9 @@ void addRenderArgs(CLI::App* cmd, RenderArgs& args, bool withMethod) {
         ->capture_default_str()
         ->check(CLI::IsMember({"mis", "ris"}));
     cmd->add_option("--srbf-split", args.srbfSplit,
-                    "srbf (ris technique, --srbf-broad mis): pixels whose centre sees the sky or a broad point render "
-                    "with mis's kernel, the others with srbf's (lavapipe runs every branch of a kernel under a mask, so "
-                    "one kernel for both makes every pixel pay for the resampling)")
+                    "srbf (ris technique, --srbf-broad mis): pixels whose centre and neighbours' centres see the sky or "
+                    "a broad point render with mis's kernel, the others with srbf's (lavapipe runs every branch of a "
+                    "kernel under a mask, so one kernel for both makes every pixel pay for the resampling)")
         ->capture_default_str();
     cmd->add_option("--keep", args.keep, "srbf (products): product lobes kept per shading point (n)")
         ->capture_default_str()

@@ -43,8 +43,9 @@ SRBF_FN bool srbfPointIsBroad(SCENE_PARAM RenderPush pc, MaterialGpu m, vec3 wo)
 }
 
 // Whether the centre of `pixel` sees the sky, the back of a surface or a broad point
-// (srbfPointIsBroad): Renderer::renderPass renders such pixels of srbf with mis's kernel, which
-// is the same estimator there without the resampling code that lavapipe runs for every lane.
+// (srbfPointIsBroad): Renderer::renderPass renders srbf's pixels where this holds for the pixel
+// and its neighbours (srbfBroadPixels) with mis's kernel, which is the same estimator there
+// without the resampling code that lavapipe runs for every lane.
 SRBF_FN bool srbfPixelIsBroad(SCENE_PARAM RenderPush pc, uvec2 pixel) {
     Ray ray = cameraRay(pc, vec2(pixel) + vec2(0.5f));
     Hit hit = traceWideBvh(SCENE_BVH ray, false);

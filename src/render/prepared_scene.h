@@ -68,9 +68,9 @@ struct RenderOptions {
     std::uint32_t srbfProposal = kRisProposalSrbf;           // the share of its env candidates drawn from
     float srbfCompensation = kSrbfCompensation;              // the compensated distributions
     bool srbfBroadToMis = true;  // kSrbfRis: mis where the bin's lobes are broader than srbfMinBrdfSharpness
-    // kSrbfRis with srbfBroadToMis: pixels whose centre is broad (or sees the sky) render in
-    // mis's kernel, the others in srbf's (Renderer::renderPass), so that they do not pay for the
-    // resampling code under lavapipe's masks.
+    // kSrbfRis with srbfBroadToMis: pixels whose centre and neighbours' centres are broad or see
+    // the sky render in mis's kernel, the others in srbf's (Renderer::renderPass, srbfBroadPixels),
+    // so that they do not pay for the resampling code under lavapipe's masks.
     bool srbfSplit = true;
     std::uint32_t oracleCandidates = kOracleCandidates;  // K of kMethodOracle
     // The pixels rendered: x0, y0, x1, y1 (x0 <= x < x1, y0 <= y < y1, row 0 at the top), or all

@@ -40,8 +40,8 @@ io::Image aovPreview(const io::Image& aov, std::uint32_t kind);
 bool needsSrbfLobes(const RenderOptions& options);
 
 // Whether a pass with these options and push constants (makeRenderPush's) splits its pixels
-// (RenderOptions::srbfSplit): those where srbfPixelIsBroad render with `pc` but method kMethodMis,
-// the others with `pc`.
+// (RenderOptions::srbfSplit): those srbfBroadPixels marks render with `pc` but method
+// kMethodMis, the others with `pc`.
 bool srbfSplits(const RenderOptions& options, const RenderPush& pc);
 // The split's classes, per pixel of the image (row-major): 1 where a pixel renders in mis's
 // kernel, that is where its centre and its neighbours' centres are all broad (srbfPixelIsBroad,
