@@ -50,7 +50,8 @@ void main() {
     uint origin = pc.regionOrigin, size = pc.regionSize;
     uvec2 local = gl_GlobalInvocationID.xy;
     if ((pc.flags & kFlagPixelList) != 0u) {
-        uint entry = (gl_WorkGroupID.y * gl_NumWorkGroups.x + gl_WorkGroupID.x) * 64u + gl_LocalInvocationIndex;
+        uint entry = (gl_WorkGroupID.y * gl_NumWorkGroups.x + gl_WorkGroupID.x) * (kRenderGroupSize * kRenderGroupSize) +
+                     gl_LocalInvocationIndex;
         if (entry >= texelFetch(uPixels, 0).x) return;
         uint packed = texelFetch(uPixels, int(entry + 1u)).x;
         local = uvec2(packed & 0xffffu, packed >> 16u);
