@@ -297,7 +297,7 @@ TEST(WideBvh, QuantizedBoxesContainTheirTriangles) {
 }
 
 // Nested square tubes around the x axis, tube k at x in [2^-k, 1.5 * 2^-k] with half-width
-// 2^-k, and a target across the axis beyond the largest: the SAH splits off a few tubes per
+// 2^-k, and a target across the axis inside the largest: the SAH splits off a few tubes per
 // level, so the wide tree is a chain with interior siblings at every node, and its traversal
 // needs a deep stack.
 TestMesh nestedTubes(int tubes) {
