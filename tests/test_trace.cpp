@@ -357,8 +357,11 @@ TEST_F(WideBvhDeepStack, TraversalMatchesBruteForce) {
         std::printf("%d tubes: stack %u, median splits from depth %u, binary depth %u\n", tubes, bvh.stats().stackDepth,
                     bvh.stats().medianDepth, bvh.stats().maxDepth);
         EXPECT_LE(bvh.stats().stackDepth, kWideBvhStackSize);
-        if (tubes == 30) EXPECT_GT(bvh.stats().stackDepth, 12u);
-        if (tubes == 40) EXPECT_LT(bvh.stats().medianDepth, accel::buildBvh(m.positions, m.triangles).stats.medianDepth);
+        if (tubes == 30) {
+            EXPECT_GT(bvh.stats().stackDepth, 12u);
+        } else {
+            EXPECT_LT(bvh.stats().medianDepth, accel::buildBvh(m.positions, m.triangles).stats.medianDepth);
+        }
         const std::vector<Ray> rays = tubeRays(m, 4000, 3);
         for (bool anyHit : {false, true}) {
             const std::vector<Hit> gpuHits = traceGpu(bvh, rays, anyHit);
