@@ -346,8 +346,7 @@ double Renderer::renderPass(gpu::Buffer& accum, const RenderOptions& options, st
     buffers[kBindBrdfTexels] = &brdfTexels_;
     buffers[kBindLobes] = &lobes_;
     buffers[kBindProgress] = &progress_;
-    buffers[kBindRgl] = &rgl_;
-    buffers[kBindPixels] = &noPixels_;
+    buffers[kBindRgl] = &rgl_;  // kBindPixels: each dispatch's own (below)
     // The pass's dispatches: the region's grid, or with srbf's split the pixels whose centres are
     // sharp in srbf's kernel and the others in mis's, each a list (render_body.glsl). At a broad
     // point srbf's ris technique is compensated mis (risSample's mis mode), so the split changes
