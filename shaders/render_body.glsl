@@ -2,33 +2,46 @@
 // accumulation buffer. The includer sets SRBF_PRODUCTS, and SRBF_ONLY_METHOD for a kernel of
 // one method (see lib/integrator.glsl).
 #include "lib/render_layout.glsl"
-layout(binding = kBindBvhNodes) uniform usamplerBuffer uBvhNodes;
-layout(binding = kBindBvhTris) uniform usamplerBuffer uBvhTris;
+// The tables are storage texel buffers read with imageLoad, which lavapipe inlines; it reads a
+// storage buffer one invocation and one component at a time, and calls a function for each
+// texelFetch of a format other than RGBA8. The env texels stay a uniform texel buffer: their
+// format (RGBA32F or RGBA16F, PreparedScene::envTexelsHalf) is chosen at run time, and an image
+// needs its format in the shader.
+layout(binding = kBindBvhNodes, rgba32ui) uniform readonly restrict uimageBuffer uBvhNodes;
+layout(binding = kBindBvhTris, rgba32ui) uniform readonly restrict uimageBuffer uBvhTris;
 layout(binding = kBindEnvTexels) uniform samplerBuffer uEnvTexels;
-layout(std430, binding = kBindAttrs) readonly buffer Attrs { TriangleAttr attrs[]; };
-layout(std430, binding = kBindMaterials) readonly buffer Materials { MaterialGpu materials[]; };
-layout(std430, binding = kBindEnvMaps) readonly buffer EnvMaps { EnvMapGpu envmaps[]; };
-// Every sampling distribution (lib/distribution.glsl), one R32F texel per float: lavapipe reads
-// texel buffers faster than storage buffers, and they reach further.
-layout(binding = kBindDist) uniform samplerBuffer uDist;
-#define DIST_FETCH(i) texelFetch(uDist, int(i)).x
+// The triangles' shading normals and materials, TriangleAttr's three vec4s as RGBA32UI texels.
+layout(binding = kBindAttrs, rgba32ui) uniform readonly restrict uimageBuffer uAttrs;
+TriangleAttr attrFetch(uint i) {
+    TriangleAttr a;
+    a.n0 = uintBitsToFloat(imageLoad(uAttrs, int(3u * i)));
+    a.n1 = uintBitsToFloat(imageLoad(uAttrs, int(3u * i + 1u)));
+    a.n2 = uintBitsToFloat(imageLoad(uAttrs, int(3u * i + 2u)));
+    return a;
+}
+// Materials and env maps in uniform buffers (std140 lays these structs out as std430 does):
+// lavapipe reads a uniform buffer with one load per invocation, or one for all where the index
+// is uniform, but a storage buffer in a loop over the invocations, one component at a time.
+layout(std140, binding = kBindMaterials) uniform Materials { MaterialGpu materials[kMaxMaterials]; };
+layout(std140, binding = kBindEnvMaps) uniform EnvMaps { EnvMapGpu envmaps[kMaxEnvMaps]; };
+// Every sampling distribution (lib/distribution.glsl), one R32F texel per float.
+layout(binding = kBindDist, r32f) uniform readonly restrict imageBuffer uDist;
+#define DIST_FETCH(i) imageLoad(uDist, int(i)).x
 // The measured BRDF tables, one RGBA32F texel per cell (texel buffers reach further than storage
-// buffers and read faster on lavapipe).
-layout(binding = kBindBrdfTexels) uniform samplerBuffer uBrdfTexels;
-// The SRBF lobes, two texels each: a uniform texel buffer, as the BVH, because lavapipe reads
-// those much faster than a storage buffer (buildProducts reads ~300 lobes per pixel).
-layout(binding = kBindLobes) uniform samplerBuffer uLobes;
+// buffers).
+layout(binding = kBindBrdfTexels, rgba32f) uniform readonly restrict imageBuffer uBrdfTexels;
+// The SRBF lobes, two texels each (buildProducts reads ~300 lobes per pixel).
+layout(binding = kBindLobes, rgba32f) uniform readonly restrict imageBuffer uLobes;
 SgLobeGpu lobeFetch(uint i) {
     SgLobeGpu l;
-    l.axisSharpness = texelFetch(uLobes, int(2u * i));
-    l.rgbLogLum = texelFetch(uLobes, int(2u * i + 1u));
+    l.axisSharpness = imageLoad(uLobes, int(2u * i));
+    l.rgbLogLum = imageLoad(uLobes, int(2u * i + 1u));
     return l;
 }
-vec3 brdfTableFetch(uint i) { return texelFetch(uBrdfTexels, int(i)).rgb; }
-// The RGL materials' warps and tables (lib/rgl_warp.glsl), one R32F texel per float: lavapipe
-// reads texel buffers faster than storage buffers (README: measured on an RGL scene).
-layout(binding = kBindRgl) uniform samplerBuffer uRgl;
-#define RGL_FETCH(i) texelFetch(uRgl, int(i)).x
+vec3 brdfTableFetch(uint i) { return imageLoad(uBrdfTexels, int(i)).rgb; }
+// The RGL materials' warps and tables (lib/rgl_warp.glsl), one R32F texel per float.
+layout(binding = kBindRgl, r32f) uniform readonly restrict imageBuffer uRgl;
+#define RGL_FETCH(i) imageLoad(uRgl, int(i)).x
 layout(std430, binding = kBindAccum) buffer Accum { vec4 accum[]; };  // rgb sum, number of dropped non-finite samples
 // How far each pixel got in this pass (renderPixelPass) and how many pixels did not finish, or
 // made no progress at all in this dispatch; the host dispatches the pass again (kFlagResumePass)
@@ -38,7 +51,7 @@ layout(std430, binding = kBindProgress) buffer Progress { uint incomplete; uint 
 
 // The pixel list of a kFlagPixelList dispatch (R32UI): its length, then each pixel's place in
 // the region as x | y << 16 (Renderer::renderPass splits srbf's pixels between two kernels).
-layout(binding = kBindPixels) uniform usamplerBuffer uPixels;
+layout(binding = kBindPixels, r32ui) uniform readonly restrict uimageBuffer uPixels;
 
 layout(local_size_x = 8, local_size_y = 8) in;
 layout(push_constant) uniform Push { RenderPush pc; };
@@ -52,8 +65,8 @@ void main() {
     if ((pc.flags & kFlagPixelList) != 0u) {
         uint entry = (gl_WorkGroupID.y * gl_NumWorkGroups.x + gl_WorkGroupID.x) * (kRenderGroupSize * kRenderGroupSize) +
                      gl_LocalInvocationIndex;
-        if (entry >= texelFetch(uPixels, 0).x) return;
-        uint packed = texelFetch(uPixels, int(entry + 1u)).x;
+        if (entry >= imageLoad(uPixels, 0).x) return;
+        uint packed = imageLoad(uPixels, int(entry + 1u)).x;
         local = uvec2(packed & 0xffffu, packed >> 16u);
     }
     if (local.x >= (size & 0xffffu) || local.y >= (size >> 16u)) return;

@@ -3,19 +3,18 @@
 // texel buffers. Used by tests/test_trace.cpp and `srbf bench rays`.
 #extension GL_GOOGLE_include_directive : require
 #extension GL_KHR_shader_subgroup_vote : require
-layout(binding = 0) uniform usamplerBuffer uBvhNodes;
-layout(binding = 1) uniform usamplerBuffer uBvhTris;
+layout(binding = 0, rgba32ui) uniform readonly restrict uimageBuffer uBvhNodes;
+layout(binding = 1, rgba32ui) uniform readonly restrict uimageBuffer uBvhTris;
 #include "lib/wide_bvh.glsl"
 
+#include "trace_rays_io.glsl"
+
 layout(local_size_x = 64) in;
-layout(std430, binding = 2) readonly buffer Rays { Ray rays[]; };
-layout(std430, binding = 3) writeonly buffer Hits { vec4 hits[]; };  // t, prim (bits), bary
-layout(push_constant) uniform Push { uint count; uint anyHit; } pc;
 
 void main() {
     uint i = gl_GlobalInvocationID.x;
     if (i >= pc.count) return;
     // Two inlined copies with anyHit constant, as in trace_rays.comp.
-    Hit h = pc.anyHit != 0u ? traceWideBvh(rays[i], true) : traceWideBvh(rays[i], false);
-    hits[i] = vec4(h.t, uintBitsToFloat(h.prim), h.bary);
+    Ray r = loadRay(i);
+    storeHit(i, pc.anyHit != 0u ? traceWideBvh(r, true) : traceWideBvh(r, false));
 }

@@ -268,8 +268,11 @@ void runBenchRays(const Args& args) {
                 anyHit ? shadowRays(mesh, primary, primaryHits, args.shadowRays ? args.shadowRays : primary.size(),
                                     args.seed)
                        : primary;
-            gpu::Buffer rayBuf = gpu::Buffer::storage(ctx, std::span<const Ray>(rays));
-            gpu::Buffer hitBuf(ctx, rays.size() * 16, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+            // Rays and hits bind as storage buffers (--spirv variants built before) or texel buffers.
+            gpu::Buffer rayBuf(ctx, rays.size() * sizeof(Ray), VK_BUFFER_USAGE_STORAGE_BUFFER_BIT,
+                               VK_FORMAT_R32G32B32A32_UINT);
+            rayBuf.upload(std::span<const Ray>(rays));
+            gpu::Buffer hitBuf(ctx, rays.size() * 16, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT, VK_FORMAT_R32G32B32A32_UINT);
             const struct {
                 std::uint32_t count, anyHit;
             } push{std::uint32_t(rays.size()), anyHit ? 1u : 0u};

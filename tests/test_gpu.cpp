@@ -247,19 +247,22 @@ TEST_F(GpuTest, LobeLibraryMatchesCpu) {
 
 TEST(Kernel, BindingsAreReadFromTheSpirv) {
     // A kernel's descriptor bindings come from its SPIR-V: a uniform texel buffer and a storage
-    // buffer here, each render kernel's 13 in render_layout.glsl's numbering; malformed code and
+    // buffer here, each render kernel's 13 in render_layout.glsl's numbering (the env texels a
+    // uniform texel buffer, materials and env maps uniform buffers, the accumulation and the
+    // progress storage buffers, the other tables storage texel buffers); malformed code and
     // resources of another set are refused, naming the kernel.
     using Bindings = std::vector<std::pair<std::uint32_t, VkDescriptorType>>;
     EXPECT_EQ(gpu::descriptorBindings("test_texel", spirv(kSpv_test_texel, sizeof(kSpv_test_texel))),
               (Bindings{{0, VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER}, {1, VK_DESCRIPTOR_TYPE_STORAGE_BUFFER}}));
     const Bindings render = gpu::descriptorBindings("render_mis", spirv(kSpv_render_mis, sizeof(kSpv_render_mis)));
     ASSERT_EQ(render.size(), kRenderBindings);
-    const VkDescriptorType texel = VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER, storage = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
     for (const auto& [binding, type] : render) {
-        const bool texels = binding == kBindBvhNodes || binding == kBindBvhTris || binding == kBindEnvTexels ||
-                            binding == kBindDist || binding == kBindBrdfTexels || binding == kBindLobes ||
-                            binding == kBindRgl || binding == kBindPixels;
-        EXPECT_EQ(type, texels ? texel : storage) << "binding " << binding;
+        const VkDescriptorType expected =
+            binding == kBindEnvTexels                                ? VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER
+            : binding == kBindMaterials || binding == kBindEnvMaps   ? VK_DESCRIPTOR_TYPE_UNIFORM_BUFFER
+            : binding == kBindAccum || binding == kBindProgress      ? VK_DESCRIPTOR_TYPE_STORAGE_BUFFER
+                                                                     : VK_DESCRIPTOR_TYPE_STORAGE_TEXEL_BUFFER;
+        EXPECT_EQ(type, expected) << "binding " << binding;
     }
     std::vector<std::uint32_t> cut(kSpv_test_texel, kSpv_test_texel + 40);
     EXPECT_THROW(

@@ -497,6 +497,13 @@ TEST(SceneErrors, HostileTextGivesShortErrorsQuickly) {
     s = validScene();
     s["camera"]["eye"] = {3e38, 3e38, 3e38};
     expectError("far_eye", s, "camera.eye[0]", "beyond the coordinates");
+    // Geometry too: the BVH's slab distances stay finite only within |x| <= 1e15 (bvh.glsl).
+    s = validScene();
+    s["objects"][0]["transform"]["translate"] = {2e15, 0, 0};
+    expectError("far_mesh", s, "objects[0].mesh", "beyond the coordinates the renderer takes");
+    s = validScene();
+    s["objects"][1]["plane"]["size"] = {4e15, 4};
+    expectError("huge_plane", s, "objects[1].plane", "beyond the coordinates the renderer takes");
 }
 
 TEST(SceneErrors, UndefinedMaterial) {

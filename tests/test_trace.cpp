@@ -85,8 +85,9 @@ std::vector<Hit> traceGpu(const Accel& a, const std::vector<Ray>& rays, bool any
     };
     gpu::Buffer nodes = texels(a.wide ? a.wideBvh.units : a.binary.nodes);
     gpu::Buffer tris = texels(a.wide ? a.wideBvh.units : a.binary.tris);
-    gpu::Buffer rayBuf = gpu::Buffer::storage(ctx, std::span<const Ray>(rays));
-    gpu::Buffer hitBuf(ctx, rays.size() * 16, VK_BUFFER_USAGE_STORAGE_BUFFER_BIT);
+    gpu::Buffer rayBuf(ctx, rays.size() * sizeof(Ray), 0, VK_FORMAT_R32G32B32A32_UINT);
+    rayBuf.upload(std::span<const Ray>(rays));
+    gpu::Buffer hitBuf(ctx, rays.size() * 16, 0, VK_FORMAT_R32G32B32A32_UINT);
     static gpu::Kernel binaryKernel(ctx, "trace_rays", {kSpv_trace_rays, sizeof(kSpv_trace_rays) / 4}, 8);
     static gpu::Kernel wideKernel(ctx, "trace_rays_wide", {kSpv_trace_rays_wide, sizeof(kSpv_trace_rays_wide) / 4}, 8);
     struct {

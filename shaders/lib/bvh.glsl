@@ -1,8 +1,10 @@
 // BVH traversal (closest hit and any hit), shared by the GPU kernels and the CPU reference.
 //
 // Layout, built by src/accel/bvh.cpp; everything is uvec4 so that float bit patterns pass
-// unchanged through R32G32B32A32_UINT texel buffers (on lavapipe, texel buffers traced 4-5x
-// faster than storage buffers):
+// unchanged through R32G32B32A32_UINT texel buffers. They are read as storage texel buffers
+// (imageLoad): lavapipe reads a storage buffer one invocation and one component at a time, and
+// calls a function for each texelFetch of a format other than RGBA8 (spilling the registers
+// around it), but inlines imageLoad.
 //   node i = texels 4i .. 4i+3: the boxes of its two children and their references,
 //     [4i+0] = (child0.min.xyz as float bits, ref0)
 //     [4i+1] = (child0.max.xyz,               ref1)
@@ -13,7 +15,7 @@
 //   triangle j = texels 3j .. 3j+2: (v0.xyz, original primitive index), (v1.xyz, 0), (v2.xyz, 0).
 //
 // Data access is provided by the includer:
-//   GLSL: declare `uniform usamplerBuffer uBvhNodes, uBvhTris;` before including.
+//   GLSL: declare `layout(rgba32ui) uniform readonly uimageBuffer uBvhNodes, uBvhTris;` before including.
 //   C++:  functions take a `const BvhView&` first argument (BVH_PARAM / BVH_ARG).
 #ifndef SRBF_BVH_GLSL
 #define SRBF_BVH_GLSL
@@ -40,8 +42,8 @@ struct BvhView {
 #else
 #define BVH_PARAM
 #define BVH_ARG
-#define BVH_NODE(i) texelFetch(uBvhNodes, int(i))
-#define BVH_TRI(i) texelFetch(uBvhTris, int(i))
+#define BVH_NODE(i) imageLoad(uBvhNodes, int(i))
+#define BVH_TRI(i) imageLoad(uBvhTris, int(i))
 #endif
 
 struct Hit {
@@ -74,10 +76,15 @@ SRBF_FN bool hitBox(vec3 lo, vec3 hi, vec3 org, vec3 invDir, float tMin, float t
     return tNear <= tFar;
 }
 
-// 1/dir with zero components replaced by a huge finite value of the right sign, so that
-// slab distances are never NaN (0 * inf).
+// The largest |coordinate| of a vertex the builders accept (src/accel/bvh.cpp). With it and
+// safeInverse's 1e20, slab distances (coordinate differences times 1/dir, times at most 255 grid
+// steps in the wide layout) stay below 1e36: finite, never NaN.
+const float kBvhMaxCoordinate = 1e15f;
+
+// 1/dir with components below 1e-20 in magnitude (zero included) replaced by +-1e20, so that
+// slab distances are finite (see kBvhMaxCoordinate).
 SRBF_FN vec3 safeInverse(vec3 d) {
-    const float kTiny = 1e-30f;
+    const float kTiny = 1e-20f;
     return vec3(1.0f / (abs(d.x) > kTiny ? d.x : (d.x < 0.0f ? -kTiny : kTiny)),
                 1.0f / (abs(d.y) > kTiny ? d.y : (d.y < 0.0f ? -kTiny : kTiny)),
                 1.0f / (abs(d.z) > kTiny ? d.z : (d.z < 0.0f ? -kTiny : kTiny)));

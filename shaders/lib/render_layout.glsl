@@ -119,6 +119,11 @@ const float kBrdfDefensive = 0.1f;
 
 const uint kRenderGroupSize = 8u;  // workgroups of 8 x 8 pixels
 
+// The uniform buffers' fixed arrays (render_body.glsl): 16 KiB of materials and 6 KiB of env
+// maps, within the 16 KiB of uniform buffer range that every Vulkan device offers.
+const uint kMaxMaterials = 256u;
+const uint kMaxEnvMaps = 64u;
+
 // The render kernels' bindings (render_body.glsl declares each resource and its type; the host
 // binds its buffers by these numbers and reads the types from the SPIR-V).
 const uint kBindBvhNodes = 0u;

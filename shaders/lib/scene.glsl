@@ -2,9 +2,9 @@
 // does with it: camera rays, hit points, shadow rays.
 //
 // GLSL includers enable GL_KHR_shader_subgroup_vote and declare, before including: uBvhNodes
-// and uBvhTris (usamplerBuffer; both read the 4-wide BVH's units, lib/wide_bvh.glsl),
-// uEnvTexels (samplerBuffer, RGBA32F), and buffers holding `TriangleAttr attrs[]`,
-// `MaterialGpu materials[]`, `EnvMapGpu envmaps[]`, every sampling distribution behind
+// and uBvhTris (rgba32ui uimageBuffer; both read the 4-wide BVH's units, lib/wide_bvh.glsl),
+// uEnvTexels (samplerBuffer, RGBA32F), `TriangleAttr attrFetch(uint)`, buffers holding
+// `MaterialGpu materials[]` and `EnvMapGpu envmaps[]`, every sampling distribution behind
 // `#define DIST_FETCH(i)` (lib/distribution.glsl), and `vec3 brdfTableFetch(uint)`
 // reading the measured BRDF tables, and `SgLobeGpu lobeFetch(uint)` reading the SRBF lobes
 // (env lobes first, then every material's BRDF lobes), and `#define RGL_FETCH(i)` reading the
@@ -51,11 +51,11 @@ struct SceneView {
 #define SCENE_PARAM
 #define SCENE_ARG
 #define SCENE_BVH
-#define SCENE_ATTR(i) attrs[i]
+#define SCENE_ATTR(i) attrFetch(i)
 #define SCENE_MATERIAL(i) materials[i]
 #define SCENE_ENV_TEXEL(i) texelFetch(uEnvTexels, int(i))
 #define SCENE_ENVMAP(i) envmaps[i]
-#define SCENE_TRI(i) texelFetch(uBvhTris, int(i))
+#define SCENE_TRI(i) imageLoad(uBvhTris, int(i))
 #endif
 
 // Camera ray through image position (px, py) in pixels (row 0 at the top).

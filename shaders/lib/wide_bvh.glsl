@@ -53,12 +53,16 @@ const uint kWideBvhStackSize = 16u;
 // distance to plane q = q * a + b, where a = 2^e * invDir and b = (origin - ray.origin) * invDir.
 // qNear/qFar are the plane words the ray meets first/last on each axis (qlo/qhi swapped where
 // the direction is negative), which spares a min and a max per axis and child.
+// The min and max are taken on the distances' bits as signed integers (lavapipe's float min and
+// max cost three instructions each, for their NaN rule). That is exact here: the distances are
+// finite (no NaN), tMin >= 0 makes tNear the largest non-negative one, which orders as an
+// integer, and a negative tFar stays negative, so that the hit test fails as it should.
 SRBF_FN bool hitQuantizedBox(uvec3 qNear, uvec3 qFar, uint shift, vec3 a, vec3 b, float tMin, float tMax,
                              OUT(float) tNear) {
-    vec3 tn = vec3((qNear >> shift) & 0xffu) * a + b;
-    vec3 tf = vec3((qFar >> shift) & 0xffu) * a + b;
-    tNear = max(max(tn.x, tn.y), max(tn.z, tMin));
-    float tFar = min(min(tf.x, tf.y), min(tf.z, tMax)) * 1.00000036f;
+    ivec3 tn = floatBitsToInt(vec3((qNear >> shift) & 0xffu) * a + b);
+    ivec3 tf = floatBitsToInt(vec3((qFar >> shift) & 0xffu) * a + b);
+    tNear = intBitsToFloat(max(max(tn.x, tn.y), max(tn.z, floatBitsToInt(tMin))));
+    float tFar = intBitsToFloat(min(min(tf.x, tf.y), min(tf.z, floatBitsToInt(tMax)))) * 1.00000036f;
     return tNear <= tFar;
 }
 
@@ -200,8 +204,10 @@ SRBF_FN Hit traceWideBvh(BVH_PARAM Ray ray, bool anyHit) {
                 node = kBvhEmpty;
             }
             // Speculative traversal (Aila and Laine 2009): a lane holding a leaf range goes on
-            // down the tree until every lane in the subgroup holds one, or it holds two.
-            if (begin1 < end1 || subgroupAll(begin0 < end0)) break;
+            // down the tree until every lane in the subgroup holds one, or it holds two. Any-hit
+            // rays skip the vote (lavapipe loops over the lanes for it) and go on until they hold
+            // two: measured faster for them, slower for closest-hit rays.
+            if (begin1 < end1 || (!anyHit && subgroupAll(begin0 < end0))) break;
         }
         // The triangles of both ranges, all lanes together.
         uint count0 = end0 - begin0;

@@ -192,6 +192,9 @@ Tree buildTree(std::span<const vec3> positions, std::span<const uvec3> triangles
             const vec3 p = positions[t[k]];
             if (!std::isfinite(p.x) || !std::isfinite(p.y) || !std::isfinite(p.z))
                 throw std::invalid_argument("BVH: triangle " + std::to_string(i) + " has a non-finite vertex");
+            if (std::max({std::abs(p.x), std::abs(p.y), std::abs(p.z)}) > kBvhMaxCoordinate)
+                throw std::invalid_argument("BVH: triangle " + std::to_string(i) +
+                                            " has a vertex beyond the coordinates the renderer takes (|x| <= 1e15)");
             b.grow(p);
         }
         prims[i] = Prim{b, 0.5f * (b.lo + b.hi), std::uint32_t(i)};

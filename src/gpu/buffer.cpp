@@ -1,6 +1,7 @@
 #include "gpu/buffer.h"
 
 #include <cstring>
+#include <stdexcept>
 #include <string>
 #include <utility>
 
@@ -65,6 +66,17 @@ Buffer::Buffer(Context& context, VkDeviceSize bytes, VkBufferUsageFlags usage, V
     // Vulkan forbids empty buffers; an empty table still gets a valid (tiny) binding.
     const VkDeviceSize allocated = bytes > 0 ? bytes : 16;
     usage |= VK_BUFFER_USAGE_TRANSFER_SRC_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT;
+    if (texelFormat != VK_FORMAT_UNDEFINED) {
+        VkFormatProperties props{};
+        vkGetPhysicalDeviceFormatProperties(context.physicalDevice(), texelFormat, &props);
+        if (props.bufferFeatures & VK_FORMAT_FEATURE_UNIFORM_TEXEL_BUFFER_BIT)
+            usage |= VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT;
+        if (props.bufferFeatures & VK_FORMAT_FEATURE_STORAGE_TEXEL_BUFFER_BIT)
+            usage |= VK_BUFFER_USAGE_STORAGE_TEXEL_BUFFER_BIT;
+        if (!(usage & (VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT | VK_BUFFER_USAGE_STORAGE_TEXEL_BUFFER_BIT)))
+            throw std::runtime_error("the Vulkan device cannot read texel buffers of format " +
+                                     std::to_string(int(texelFormat)));
+    }
     Allocation a = allocate(context, allocated, usage, VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT | kMappable,
                             VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT, access == HostAccess::Auto);
     buffer_ = a.buffer;

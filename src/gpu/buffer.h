@@ -20,8 +20,10 @@ enum class HostAccess { Auto, Staged };
 class Buffer {
 public:
     Buffer() = default;
-    // usage: VK_BUFFER_USAGE_STORAGE_BUFFER_BIT and/or _UNIFORM_TEXEL_BUFFER_BIT etc.; transfer
-    // usage is added. texelFormat != VK_FORMAT_UNDEFINED creates a view over the whole buffer.
+    // usage: VK_BUFFER_USAGE_STORAGE_BUFFER_BIT etc.; transfer usage is added.
+    // texelFormat != VK_FORMAT_UNDEFINED creates a view over the whole buffer, and adds the
+    // uniform and storage texel buffer usages that the device supports for the format, so that
+    // the view binds as either kind.
     Buffer(Context& context, VkDeviceSize bytes, VkBufferUsageFlags usage,
            VkFormat texelFormat = VK_FORMAT_UNDEFINED, HostAccess access = HostAccess::Auto);
     ~Buffer();

@@ -68,9 +68,15 @@ std::vector<glm::u16vec4> halfTexels(const std::vector<glm::vec4>& texels) {
     return out;
 }
 
+// A uniform buffer holding the kernels' fixed array of `capacity` items (render_layout.glsl).
 template <class T>
-gpu::Buffer storage(gpu::Context& ctx, const std::vector<T>& items) {
-    return gpu::Buffer::storage(ctx, std::span<const T>(items));
+gpu::Buffer uniforms(gpu::Context& ctx, const std::vector<T>& items, std::uint32_t capacity, const char* what) {
+    if (items.size() > capacity)
+        throw std::runtime_error("the scene has " + std::to_string(items.size()) + " " + what +
+                                 "; the renderer takes at most " + std::to_string(capacity));
+    gpu::Buffer b(ctx, std::size_t(capacity) * sizeof(T), VK_BUFFER_USAGE_UNIFORM_BUFFER_BIT);
+    b.upload(std::span<const T>(items));
+    return b;
 }
 
 
@@ -224,11 +230,11 @@ Renderer::Renderer(gpu::Context& context, const PreparedScene& scene)
     : context_(context),
       scene_(scene),
       bvh_(texels(context, scene.bvh.units, VK_FORMAT_R32G32B32A32_UINT)),
-      attrs_(storage(context, scene.attrs)),
-      materials_(storage(context, scene.materials)),
+      attrs_(texels(context, scene.attrs, VK_FORMAT_R32G32B32A32_UINT)),  // 3 texels per triangle
+      materials_(uniforms(context, scene.materials, kMaxMaterials, "materials")),
       envTexels_(scene.envTexelsHalf ? texels(context, halfTexels(scene.envTexels), VK_FORMAT_R16G16B16A16_SFLOAT)
                                      : texels(context, scene.envTexels, VK_FORMAT_R32G32B32A32_SFLOAT)),
-      envmaps_(storage(context, scene.envmaps)),
+      envmaps_(uniforms(context, scene.envmaps, kMaxEnvMaps, "env maps")),
       dist_(texels(context, scene.dist, VK_FORMAT_R32_SFLOAT)),
       brdfTexels_(texels(context, rgbaTexels(scene.brdfTexels), VK_FORMAT_R32G32B32A32_SFLOAT)),
       lobes_(texels(context, scene.lobes, VK_FORMAT_R32G32B32A32_SFLOAT)),  // 2 texels per lobe

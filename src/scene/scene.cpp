@@ -507,6 +507,17 @@ private:
                 geoPath = keyPath(p, "sphere");
                 appendTransformed(geo, sphere(*optional(o, "sphere"), geoPath), m);
             }
+            // The BVH's slab distances stay finite only within these coordinates (kBvhMaxCoordinate);
+            // non-finite vertices are dropped with their triangles (finishObject).
+            for (const glm::uvec3& t : geo.triangles)
+                for (int k = 0; k < 3; ++k) {
+                    const glm::vec3 v = geo.positions[t[k]];
+                    const float m = std::max({std::abs(v.x), std::abs(v.y), std::abs(v.z)});
+                    if (std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z) && m > kMaxCoordinate)
+                        fail(geoPath, "a vertex lies at (" + fmt(v.x) + ", " + fmt(v.y) + ", " + fmt(v.z) +
+                                          ") after the object's transform, beyond the coordinates the renderer "
+                                          "takes (|x| <= 1e15)");
+                }
             const FinishStats fs = finishObject(scene.mesh, geo, matIndex);
             scene.degenerateTriangles += fs.degenerate;
             if (fs.kept == 0)
