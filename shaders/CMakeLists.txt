@@ -16,6 +16,7 @@ srbf_add_shaders(srbf_kernels
   test_rgl.comp
   trace_rays.comp
   trace_rays_wide.comp
+  render_background.comp
   ${render_kernels}
   preview_display.comp
 )

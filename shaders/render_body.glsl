@@ -1,6 +1,10 @@
 // The body of the render kernels (render*.comp): one pass of samples per pixel, added to the
 // accumulation buffer. The includer sets SRBF_PRODUCTS, and SRBF_ONLY_METHOD for a kernel of
-// one method (see lib/integrator.glsl).
+// one method (see lib/integrator.glsl); SRBF_BACKGROUND 1 makes the background pass instead
+// (backgroundPixelPass), which leaves the progress counts to the method's kernel after it.
+#ifndef SRBF_BACKGROUND
+#define SRBF_BACKGROUND 0
+#endif
 #include "lib/render_layout.glsl"
 // The tables are storage texel buffers read with imageLoad, which lavapipe inlines; it reads a
 // storage buffer one invocation and one component at a time, and calls a function for each
@@ -72,6 +76,13 @@ void main() {
     if (local.x >= (size & 0xffffu) || local.y >= (size >> 16u)) return;
     uvec2 pixel = local + uvec2(origin & 0xffffu, origin >> 16u);
     uint i = local.y * (size & 0xffffu) + local.x;
+#if SRBF_BACKGROUND
+    uint last;
+    vec4 sum = backgroundPixelPass(pc, pixel, last);
+    done[i] = last;
+    if (last < pc.samples) atomicAdd(incomplete, 1u);
+    accum[i] += sum;
+#else
     uint first = (pc.flags & kFlagResumePass) != 0u ? done[i] : 0u;
     if (first >= pc.samples) return;
     uint last;
@@ -86,4 +97,5 @@ void main() {
     } else {
         accum[i] += sum;
     }
+#endif
 }

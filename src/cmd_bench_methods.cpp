@@ -38,8 +38,8 @@ namespace {
 // A method as the benchmark names it: a --method name or one of the variants below, then
 // optionally "+pick2" (ris, srbf: two candidates kept per sample), then "+comp" or "+nocomp"
 // (MIS compensation for all env samples or none; srbf's default is a share,
-// --srbf-compensation), ":K" (the candidates of ris, srbf and oracle) and "@SAMPLER" (its
-// --sampler).
+// --srbf-compensation), "+nobg" (no background pass, --background-pass false), ":K" (the
+// candidates of ris, srbf and oracle) and "@SAMPLER" (its --sampler).
 struct Variant {
     std::string name;
     render::RenderOptions options;
@@ -57,6 +57,10 @@ Variant makeVariant(const std::string& spec, const render::RenderOptions& base) 
     if (const auto colon = name.find(':'); colon != std::string::npos) {
         candidates = std::stoi(name.substr(colon + 1));
         name.resize(colon);
+    }
+    if (name.size() > 5 && name.ends_with("+nobg")) {
+        v.options.backgroundPass = false;
+        name.resize(name.size() - 5);
     }
     std::optional<bool> compensated;
     for (const auto& [suffix, on] : {std::pair<std::string, bool>{"+comp", true}, {"+nocomp", false}})

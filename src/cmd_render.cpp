@@ -79,6 +79,7 @@ std::string settingsKey(const RenderArgs& a, const render::RenderOptions& o, con
       << " candidates=" << o.risCandidates << " ris_target=" << a.risTarget << " ris_picks=" << o.risPicks
       << " srbf_picks=" << o.srbfPicks << " srbf_target=" << a.srbfTarget << " srbf_proposal=" << a.srbfProposal
       << " srbf_compensation=" << o.srbfCompensation << " srbf_broad=" << a.srbfBroad << " srbf_split=" << o.srbfSplit
+      << " background_pass=" << o.backgroundPass
       << " oracle_candidates=" << o.oracleCandidates << " env_lobes=" << a.fit.envLobes
       << " env_max_error=" << a.fit.envMaxError << " env_fit_width=" << a.fit.envFitWidth << " brdf_lobes=" << a.fit.brdfLobes << " brdf_bins=" << a.fit.brdfBins
       << " crop=" << o.crop.x << "," << o.crop.y << "," << o.crop.z << "," << o.crop.w;

@@ -74,6 +74,11 @@ void addRenderArgs(CLI::App* cmd, RenderArgs& args, bool withMethod) {
                     "a broad point render with mis's kernel, the others with srbf's (lavapipe runs every branch of a "
                     "kernel under a mask, so one kernel for both makes every pixel pay for the resampling)")
         ->capture_default_str();
+    cmd->add_option("--background-pass", args.backgroundPass,
+                    "Each pass renders first every pixel's samples while their camera rays miss, with a kernel of the "
+                    "camera ray and the env lookup alone, and the method's kernel the rest (lavapipe runs a kernel's code "
+                    "for every lane that any lane of its group needs)")
+        ->capture_default_str();
     cmd->add_option("--keep", args.keep, "srbf (products): product lobes kept per shading point (n)")
         ->capture_default_str()
         ->check(CLI::Range(1u, kMaxKeptProducts));
@@ -149,6 +154,7 @@ render::RenderOptions renderOptions(const RenderArgs& args) {
     options.srbfCompensation = args.srbfCompensation;
     options.srbfBroadToMis = args.srbfBroad == "mis";
     options.srbfSplit = args.srbfSplit;
+    options.backgroundPass = args.backgroundPass;
     options.oracleCandidates = args.oracleCandidates;
     if (args.candidates % 2 != 0 || args.oracleCandidates % 2 != 0)
         throw std::invalid_argument("--candidates and --oracle-candidates must be even");

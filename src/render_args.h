@@ -24,7 +24,7 @@ struct RenderArgs {
     std::string envTexels = "auto";
     std::string brdfLookup = "linear";
     std::uint64_t envSamplingCells = render::kDefaultEnvSamplingCells;
-    bool validate = false, noCache = false, misCompensation = false, srbfSplit = true;
+    bool validate = false, noCache = false, misCompensation = false, srbfSplit = true, backgroundPass = true;
     render::SrbfFitSettings fit;
 };
 

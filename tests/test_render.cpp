@@ -300,6 +300,58 @@ TEST_F(RenderTest, ImagesLargerThanOneDispatchRenderInBandsWithTheSamePixels) {
     EXPECT_EQ(aovBanded.rgb, renderer.render(options).rgb);
 }
 
+TEST_F(RenderTest, BackgroundPassGivesTheSameImage) {
+    // The background pass renders the sky's pixels (skyPixels) up to each one's first sample that
+    // hits and hands those on to the method's kernel. A sphere of a fifth of a pixel at a corner
+    // of four sky pixels: their centres miss it, some of their jittered samples hit it. With and
+    // without the pass, the same samples, summed in two parts or one: equal to float rounding.
+    const auto env = writeEnv("bg.exr", 32, 16, [](vec3 d, int, int) {
+        return dot(d, normalize(vec3(1.0f, 1.0f, 0.5f))) > 0.9f ? vec3(20.0f) : vec3(0.3f + 0.2f * d.y);
+    });
+    scene::Scene s = sphereScene(env, vec3(0.7f), 24);
+    render::RenderOptions options{.method = kMethodMis, .spp = 64, .sppPerPass = 16};
+    const RenderPush pc = render::makeRenderPush(render::prepareScene(s), options, 0, 16);
+    const uvec2 corner(4, 4);  // between pixels (3..4, 3..4), far from the unit sphere's disc
+    const Ray toCorner = cameraRay(pc, vec2(corner));
+    const vec3 at = toCorner.origin + 3.0f * normalize(toCorner.dir);
+    const float pixelWidth = 2.0f * 3.0f * pc.tanHalfFovY / float(pc.height);
+    const test::TestMesh speck = test::icosphere(2, 0.2f * pixelWidth, at);
+    const std::uint32_t base = std::uint32_t(s.mesh.positions.size());
+    for (const vec3& p : speck.positions) {
+        s.mesh.positions.push_back(p);
+        s.mesh.normals.push_back(normalize(p - at));
+    }
+    for (auto t : speck.triangles) {
+        s.mesh.triangles.push_back(t + uvec3(base));
+        s.mesh.material.push_back(0u);
+    }
+    render::PreparedScene prepared = render::prepareScene(s);
+    const std::vector<std::uint8_t> sky = render::skyPixels(prepared, pc);
+    for (uvec2 p : {uvec2(3, 3), uvec2(4, 3), uvec2(3, 4), uvec2(4, 4)}) EXPECT_EQ(sky[p.y * 24 + p.x], 1) << p.x << ", " << p.y;
+    EXPECT_EQ(sky[12 * 24 + 12], 0);
+    // srbf too, whose pixel split puts the sky's pixels that hit into mis's kernel.
+    render::setSrbfLobes(prepared, {{vec3(0, 1, 0), 0.5f, vec3(0.3f)}}, {{{{vec3(0, 0, 1), 2.0f, vec3(0.2f)}}}});
+    render::Renderer renderer(test::gpuContext(), prepared);
+    const render::PreparedScene bare = render::prepareScene(sphereScene(env, vec3(0.7f), 24));
+    const io::Image skyAlone = render::Renderer(test::gpuContext(), bare).render(options);
+    for (const std::uint32_t method : {kMethodMis, kMethodSrbf}) {
+        options.method = method;
+        options.backgroundPass = true;
+        const io::Image with = renderer.render(options);
+        options.backgroundPass = false;
+        const io::Image without = renderer.render(options);
+        double worst = 0.0;
+        for (std::size_t i = 0; i < with.rgb.size(); ++i)
+            worst = std::max(worst, std::abs(double(with.rgb[i]) - without.rgb[i]) / std::max(double(without.rgb[i]), 1e-3));
+        EXPECT_LT(worst, 1e-5) << "method " << method;
+        // The speck is seen: the corner's pixels differ from the sky alone.
+        double seen = 0.0;
+        for (int y = 3; y <= 4; ++y)
+            for (int x = 3; x <= 4; ++x) seen = std::max(seen, std::abs(double(with.texel(x, y)[0]) - skyAlone.texel(x, y)[0]));
+        EXPECT_GT(seen, 1e-3) << "method " << method << ": no sample hit the speck";
+    }
+}
+
 TEST_F(RenderTest, SrbfWhereEveryPointIsBroadIsCompensatedMis) {
     // srbf's ris technique uses compensated mis at broad points (Lambert, or lobes all broader
     // than --srbf-min-sharpness); where every point of the scene is broad the host runs it as

@@ -55,6 +55,13 @@ SRBF_FN bool srbfPixelIsBroad(SCENE_PARAM RenderPush pc, uvec2 pixel) {
     return !(wo.z > 0.0f) || srbfPointIsBroad(SCENE_ARG pc, SCENE_MATERIAL(s.material), wo);
 }
 
+// The camera ray of one sample of `pixel` (through its centre for the AOVs, else jittered by the
+// sample's camera dimensions), and the sample's stream for the rest of it.
+SRBF_FN Ray pixelSampleRay(RenderPush pc, uvec2 pixel, uint sampleIndex, bool centre, OUT(SampleStream) stream) {
+    stream = sampleStream(pixel.y * pc.width + pixel.x, sampleIndex, pc.seed, (pc.flags >> kSamplerShift) & 0xffu);
+    return cameraRay(pc, centre ? vec2(pixel) + vec2(0.5f) : vec2(pixel) + sample2D(stream, kDimCamera));
+}
+
 // One sample of pixel `pixel`: returns radiance (rgb) for the estimators, or the AOV value.
 // Non-finite results are replaced by 0 (w = 1 flags that it happened).
 //
@@ -71,7 +78,6 @@ SRBF_FN bool srbfPixelIsBroad(SCENE_PARAM RenderPush pc, uvec2 pixel) {
 #define PRODUCTS_ARG
 #endif
 SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleIndex PRODUCTS_PARAM) {
-    uint pixelIndex = pixel.y * pc.width + pixel.x;
 #ifdef SRBF_ONLY_METHOD
     uint aov = kAovNone;
     uint method = SRBF_ONLY_METHOD;
@@ -80,9 +86,8 @@ SRBF_FN vec4 renderSample(SCENE_PARAM RenderPush pc, uvec2 pixel, uint sampleInd
     uint method = pc.method;
 #endif
     uint envCount = pc.envCount;
-    SampleStream stream = sampleStream(pixelIndex, sampleIndex, pc.seed, (pc.flags >> kSamplerShift) & 0xffu);
-    vec2 pos = aov != kAovNone ? vec2(pixel) + vec2(0.5f) : vec2(pixel) + sample2D(stream, kDimCamera);
-    Ray ray = cameraRay(pc, pos);
+    SampleStream stream;
+    Ray ray = pixelSampleRay(pc, pixel, sampleIndex, aov != kAovNone, stream);
     Hit hit = traceWideBvh(SCENE_BVH ray, false);
 
     if (aov != kAovNone) {
@@ -202,6 +207,29 @@ SRBF_FN vec4 renderPixelPass(SCENE_PARAM RenderPush pc, uvec2 pixel, uint first,
         vec4 value = renderSample(SCENE_ARG pc, pixel, pc.firstSample + k PRODUCTS_ARG);
         if (!loopBudgetLeft(two)) break;
         sum += value;
+        done = k + 1u;
+    }
+    return sum;
+}
+
+// The background pass (render_background.comp, before each pass's method kernels; Renderer::
+// renderPass): samples pc.firstSample + 0, 1, ... of one pixel while their camera rays miss the
+// scene, each worth the env radiance renderSample gives it, up to the first that hits (or runs
+// out of loop budget); `done` is that sample's index within the pass, and the method's kernel
+// resumes the pixel there. It is renderSample's own code for those samples, so each sample's
+// value is the same; the pass only spares the sky's pixels the method's code, which lavapipe
+// would run for every lane of a subgroup that has one surface pixel, and its loop for all
+// samples of a subgroup that has none.
+SRBF_FN vec4 backgroundPixelPass(SCENE_PARAM RenderPush pc, uvec2 pixel, OUT(uint) done) {
+    uint two = 2u + (pc.samples >> 31u);
+    vec4 sum = vec4(0.0f);
+    done = 0u;
+    for (uint k = 0u; k < pc.samples; ++k) {
+        SampleStream stream;
+        Ray ray = pixelSampleRay(pc, pixel, pc.firstSample + k, false, stream);
+        Hit hit = traceWideBvh(SCENE_BVH ray, false);
+        if (hit.prim != kNoHit || !loopBudgetLeft(two)) break;
+        sum += vec4(envRadiance(SCENE_ARG pc.envCount, ray.dir), 0.0f);
         done = k + 1u;
     }
     return sum;

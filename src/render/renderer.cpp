@@ -12,6 +12,7 @@
 #include <glm/gtc/packing.hpp>
 
 #include "spv/render.spv.h"
+#include "spv/render_background.spv.h"
 #include "spv/render_brdf.spv.h"
 #include "spv/render_brdf_srbf.spv.h"
 #include "spv/render_cosine.spv.h"
@@ -127,11 +128,17 @@ const MethodInfo kMethods[] = {
 const KernelSource kAnyKernel = SRBF_KERNEL(render);
 const KernelSource kProductsKernel = SRBF_KERNEL(render_srbf);
 const KernelSource kSrbfRisKernel = SRBF_KERNEL(render_srbf_ris);
+// The background pass has no material code, so one build serves every scene.
+const KernelSource kBackgroundKernel{"render_background", SRBF_SPIRV(kSpv_render_background),
+                                     SRBF_SPIRV(kSpv_render_background), SRBF_SPIRV(kSpv_render_background)};
 #undef SRBF_KERNEL
 #undef SRBF_NO_KERNEL
 #undef SRBF_SPIRV
-// Renderer::kernels_ slots: the any kernel, the products kernel, srbf's ris kernel, then each method's.
-constexpr std::size_t kKernelSlots = 3 + std::size(kMethods);
+// Renderer::kernels_ slots: the any kernel, the products kernel, srbf's ris kernel, the background
+// pass, then each method's.
+constexpr std::size_t kBackgroundSlot = 3;
+constexpr std::size_t kMethodSlots = 4;
+constexpr std::size_t kKernelSlots = kMethodSlots + std::size(kMethods);
 
 // The kernel slot of a pass with these options and push constants (makeRenderPush's) on this scene.
 std::size_t kernelFor(const RenderOptions& options, const RenderPush& pc, const PreparedScene& scene) {
@@ -146,12 +153,16 @@ std::size_t kernelFor(const RenderOptions& options, const RenderPush& pc, const 
         scene.brdfBinMinSharpness >= pc.minBrdfSharpness)
         return 2;
     for (std::size_t i = 0; i < std::size(kMethods); ++i)
-        if (kMethods[i].id == pc.method && kMethods[i].kernel.name) return 3 + i;
+        if (kMethods[i].id == pc.method && kMethods[i].kernel.name) return kMethodSlots + i;
     return 0;
 }
 
 const KernelSource& kernelSource(std::size_t slot) {
-    return slot == 0 ? kAnyKernel : slot == 1 ? kProductsKernel : slot == 2 ? kSrbfRisKernel : kMethods[slot - 3].kernel;
+    return slot == 0                 ? kAnyKernel
+           : slot == 1               ? kProductsKernel
+           : slot == 2               ? kSrbfRisKernel
+           : slot == kBackgroundSlot ? kBackgroundKernel
+                                     : kMethods[slot - kMethodSlots].kernel;
 }
 
 // The head of render_body.glsl's Progress buffer (a done count per pixel follows).
@@ -292,28 +303,48 @@ gpu::Kernel& Renderer::kernel(std::size_t slot) {
     return *kernels_[slot];
 }
 
-std::vector<std::uint8_t> srbfBroadPixels(const PreparedScene& scene, const RenderPush& pc) {
+namespace {
+
+// 1 where `centre` holds at the pixel's centre and at its neighbours', per pixel of the image
+// (evaluated on the CPU's threads).
+template <class Centre>
+std::vector<std::uint8_t> neighbourhoodsWhere(const RenderPush& pc, const Centre& centre) {
     std::vector<std::uint8_t> centres(std::size_t(pc.width) * pc.height, 0);
-    const SceneView view = scene.view();
     const unsigned threads = std::max(1u, std::min(8u, std::thread::hardware_concurrency()));
     std::vector<std::thread> pool;
     for (unsigned t = 0; t < threads; ++t)
         pool.emplace_back([&, t] {
             for (std::uint32_t y = t; y < pc.height; y += threads)
                 for (std::uint32_t x = 0; x < pc.width; ++x)
-                    centres[std::size_t(y) * pc.width + x] = srbfPixelIsBroad(view, pc, glm::uvec2(x, y)) ? 1 : 0;
+                    centres[std::size_t(y) * pc.width + x] = centre(glm::uvec2(x, y)) ? 1 : 0;
         });
     for (std::thread& th : pool) th.join();
-    // A pixel beside a sharp centre is sharp too: its samples, jittered over the pixel, may
-    // reach the sharp surface (silhouettes, material edges), where mis is the worse technique
-    // (grazing highlights of the sun on the Cayman sphere's rim).
-    std::vector<std::uint8_t> broad = centres;
+    std::vector<std::uint8_t> out = centres;
     for (std::uint32_t y = 0; y < pc.height; ++y)
         for (std::uint32_t x = 0; x < pc.width; ++x)
             for (std::uint32_t v = y > 0 ? y - 1 : 0; v <= std::min(y + 1, pc.height - 1); ++v)
                 for (std::uint32_t u = x > 0 ? x - 1 : 0; u <= std::min(x + 1, pc.width - 1); ++u)
-                    if (!centres[std::size_t(v) * pc.width + u]) broad[std::size_t(y) * pc.width + x] = 0;
-    return broad;
+                    if (!centres[std::size_t(v) * pc.width + u]) out[std::size_t(y) * pc.width + x] = 0;
+    return out;
+}
+
+}  // namespace
+
+// A pixel beside a sharp centre is sharp too: its samples, jittered over the pixel, may reach
+// the sharp surface (silhouettes, material edges), where mis is the worse technique (grazing
+// highlights of the sun on the Cayman sphere's rim).
+std::vector<std::uint8_t> srbfBroadPixels(const PreparedScene& scene, const RenderPush& pc) {
+    const SceneView view = scene.view();
+    return neighbourhoodsWhere(pc, [&](glm::uvec2 pixel) { return srbfPixelIsBroad(view, pc, pixel); });
+}
+
+// Beside a centre that hits, a pixel's jittered samples may hit too, which the background pass
+// hands on to the method's kernel: the margin keeps those few.
+std::vector<std::uint8_t> skyPixels(const PreparedScene& scene, const RenderPush& pc) {
+    const SceneView view = scene.view();
+    return neighbourhoodsWhere(pc, [&](glm::uvec2 pixel) {
+        return traceWideBvh(view.bvh, cameraRay(pc, glm::vec2(pixel) + glm::vec2(0.5f)), false).prim == kNoHit;
+    });
 }
 
 bool srbfSplits(const RenderOptions& options, const RenderPush& pc) {
@@ -353,11 +384,14 @@ double Renderer::renderPass(gpu::Buffer& accum, const RenderOptions& options, st
     buffers[kBindLobes] = &lobes_;
     buffers[kBindProgress] = &progress_;
     buffers[kBindRgl] = &rgl_;  // kBindPixels: each dispatch's own (below)
-    // The pass's dispatches: the region's grid, or with srbf's split the pixels whose centres are
-    // sharp in srbf's kernel and the others in mis's, each a list (render_body.glsl). At a broad
-    // point srbf's ris technique is compensated mis (risSample's mis mode), so the split changes
-    // which estimator a sample uses only where its point and its pixel's centre differ; both
-    // are unbiased.
+    // The pass's dispatches: the region's grid, or lists of its pixels (render_body.glsl):
+    // - with srbf's split, the pixels whose centres are sharp in srbf's kernel and the others in
+    //   mis's. At a broad point srbf's ris technique is compensated mis (risSample's mis mode),
+    //   so the split changes which estimator a sample uses only where its point and its pixel's
+    //   centre differ; both are unbiased.
+    // - with the background pass, the sky's pixels first in render_background.comp, up to each
+    //   one's first sample that hits the scene; those that have one resume there in the kernel
+    //   their class has (mis's with the split: the sky is broad), the others never run it.
     struct Dispatch {
         gpu::Kernel* kernel;
         RenderPush pc;
@@ -365,20 +399,35 @@ double Renderer::renderPass(gpu::Buffer& accum, const RenderOptions& options, st
         std::uint32_t groupsX, groupsY;
     };
     std::vector<Dispatch> dispatches;
-    if (srbfSplits(options, pc)) {
-        const SplitLists& lists = splitLists(pc, region);
-        auto listDispatch = [&](const RenderPush& p, const gpu::Buffer& list, std::uint32_t count) {
-            if (count == 0) return;
+    const bool split = srbfSplits(options, pc), sky = options.backgroundPass && options.aov == kAovNone;
+    RenderPush mis = pc;
+    mis.method = kMethodMis;  // with srbf's compensation and heuristic, as makeRenderPush's all-broad case
+    double ms = 0.0;
+    if (split || sky) {
+        const PixelLists& lists = pixelLists(pc, region, split, sky);
+        auto listDispatch = [&](std::size_t slot, const RenderPush& p, const gpu::Buffer& list, std::uint32_t count) {
             RenderPush lp = p;
             lp.flags |= kFlagPixelList;
             const std::uint32_t groups = gpu::groupsFor(count, kRenderGroupSize * kRenderGroupSize);
             const std::uint32_t x = std::min(groups, 65535u);
-            dispatches.push_back({&kernel(kernelFor(options, lp, scene_)), lp, &list, x, gpu::groupsFor(groups, x)});
+            return Dispatch{&kernel(slot), lp, &list, x, gpu::groupsFor(groups, x)};
         };
-        listDispatch(pc, lists.sharp, lists.sharpCount);
-        RenderPush mis = pc;
-        mis.method = kMethodMis;  // with srbf's compensation and heuristic, as makeRenderPush's all-broad case
-        listDispatch(mis, lists.broad, lists.broadCount);
+        if (lists.mainCount) dispatches.push_back(listDispatch(kernelFor(options, pc, scene_), pc, lists.main, lists.mainCount));
+        if (lists.misCount) dispatches.push_back(listDispatch(kernelFor(options, mis, scene_), mis, lists.mis, lists.misCount));
+        if (lists.skyCount) {
+            Dispatch d = listDispatch(kBackgroundSlot, pc, lists.sky, lists.skyCount);
+            const ProgressHead zero{};
+            progress_.upload(&zero, sizeof(zero));
+            buffers[kBindPixels] = d.pixels;
+            ms += d.kernel->run(buffers, d.groupsX, d.groupsY, 1, &d.pc, sizeof(d.pc));
+            ProgressHead head;
+            progress_.download(&head, sizeof(head));
+            if (head.incomplete > 0) {
+                const RenderPush& p = split ? mis : pc;
+                dispatches.push_back(listDispatch(kernelFor(options, p, scene_), p, lists.sky, lists.skyCount));
+                dispatches.back().pc.flags |= kFlagResumePass;
+            }
+        }
     } else {
         dispatches.push_back({&kernel(kernelFor(options, pc, scene_)), pc, &noPixels_,
                               gpu::groupsFor(std::uint64_t(region.z), kRenderGroupSize),
@@ -386,7 +435,6 @@ double Renderer::renderPass(gpu::Buffer& accum, const RenderOptions& options, st
     }
     // lavapipe ends a shader invocation's loops after 65,535 iterations in all; the pixels that
     // ran out keep the samples they finished, and dispatching again resumes them (render_body.glsl).
-    double ms = 0.0;
     for (;;) {
         const ProgressHead zero{};
         progress_.upload(&zero, sizeof(zero));
@@ -406,33 +454,37 @@ double Renderer::renderPass(gpu::Buffer& accum, const RenderOptions& options, st
     }
 }
 
-const Renderer::SplitLists& Renderer::splitLists(const RenderPush& pc, glm::uvec4 region) {
-    // What srbfPixelIsBroad reads of the push constants: the camera, the image and the settings.
+const Renderer::PixelLists& Renderer::pixelLists(const RenderPush& pc, glm::uvec4 region, bool split, bool sky) {
+    // What srbfPixelIsBroad and skyPixels read of the push constants: the camera, the image and
+    // the settings.
     const std::vector<float> key = {pc.eye.x,     pc.eye.y,     pc.eye.z,         pc.right.x,  pc.right.y,
                                     pc.right.z,   pc.up.x,      pc.up.y,          pc.up.z,     pc.forward.x,
                                     pc.forward.y, pc.forward.z, pc.tanHalfFovY,   pc.aspect,   float(pc.width),
-                                    float(pc.height), float(pc.envLobes), pc.minBrdfSharpness};
-    if (key != splitKey_) {
-        splitKey_ = key;
-        splitLists_.clear();
-        broadPixels_ = srbfBroadPixels(scene_, pc);
+                                    float(pc.height), float(pc.envLobes), pc.minBrdfSharpness, float(split), float(sky)};
+    if (key != listKey_) {
+        listKey_ = key;
+        pixelLists_.clear();
+        broadPixels_ = split ? srbfBroadPixels(scene_, pc) : std::vector<std::uint8_t>();
+        skyPixels_ = sky ? skyPixels(scene_, pc) : std::vector<std::uint8_t>();
     }
-    for (const SplitLists& l : splitLists_)
+    for (const PixelLists& l : pixelLists_)
         if (l.region == region) return l;
-    std::vector<std::uint32_t> sharp{0u}, broad{0u};  // the length first
+    std::vector<std::uint32_t> main{0u}, mis{0u}, skyList{0u};  // the length first
     for (std::uint32_t y = 0; y < region.w; ++y)
-        for (std::uint32_t x = 0; x < region.z; ++x)
-            (broadPixels_[std::size_t(region.y + y) * pc.width + region.x + x] ? broad : sharp).push_back(x | y << 16);
-    SplitLists l;
+        for (std::uint32_t x = 0; x < region.z; ++x) {
+            const std::size_t i = std::size_t(region.y + y) * pc.width + region.x + x;
+            (sky && skyPixels_[i] ? skyList : split && broadPixels_[i] ? mis : main).push_back(x | y << 16);
+        }
+    PixelLists l;
     l.region = region;
-    l.sharpCount = std::uint32_t(sharp.size() - 1);
-    l.broadCount = std::uint32_t(broad.size() - 1);
-    sharp[0] = l.sharpCount;
-    broad[0] = l.broadCount;
-    l.sharp = texels(context_, sharp, VK_FORMAT_R32_UINT);
-    l.broad = texels(context_, broad, VK_FORMAT_R32_UINT);
-    splitLists_.push_back(std::move(l));
-    return splitLists_.back();
+    l.mainCount = main[0] = std::uint32_t(main.size() - 1);
+    l.misCount = mis[0] = std::uint32_t(mis.size() - 1);
+    l.skyCount = skyList[0] = std::uint32_t(skyList.size() - 1);
+    l.main = texels(context_, main, VK_FORMAT_R32_UINT);
+    l.mis = texels(context_, mis, VK_FORMAT_R32_UINT);
+    l.sky = texels(context_, skyList, VK_FORMAT_R32_UINT);
+    pixelLists_.push_back(std::move(l));
+    return pixelLists_.back();
 }
 
 io::Image Renderer::render(const RenderOptions& options, RenderStats* stats, const PassCallback& afterPass,

@@ -47,6 +47,9 @@ bool srbfSplits(const RenderOptions& options, const RenderPush& pc);
 // kernel, that is where its centre and its neighbours' centres are all broad (srbfPixelIsBroad,
 // on the CPU; pc gives the camera and the settings).
 std::vector<std::uint8_t> srbfBroadPixels(const PreparedScene& scene, const RenderPush& pc);
+// The background pass's pixels (RenderOptions::backgroundPass), per pixel of the image: 1 where
+// the camera rays through its centre and its neighbours' centres all miss the scene.
+std::vector<std::uint8_t> skyPixels(const PreparedScene& scene, const RenderPush& pc);
 
 class Renderer {
 public:
@@ -85,18 +88,19 @@ private:
     gpu::Buffer bvh_, attrs_, materials_, envTexels_, envmaps_, dist_, brdfTexels_, lobes_, rgl_;
     gpu::Buffer progress_;    // render_body.glsl's Progress, sized to the camera at each pass
     gpu::Buffer noPixels_;    // kBindPixels of a dispatch without a pixel list
-    // srbf's pixel split (renderPass): the classification of the image's pixels (srbfPixelIsBroad)
-    // for the camera and settings of `splitKey`, and per region rendered its pixel lists (sharp,
-    // broad; kBindPixels) and their lengths.
-    struct SplitLists {
+    // The pixel lists of a pass (renderPass; kBindPixels, the length first) per region rendered,
+    // from the classes of the image's pixels for the camera and settings of `listKey_`: the sky
+    // (skyPixels) when there is a background pass, srbf's broad pixels (srbfBroadPixels) less
+    // the sky when srbf splits, and the rest, which render with the pass's own kernel.
+    struct PixelLists {
         glm::uvec4 region;
-        gpu::Buffer sharp, broad;
-        std::uint32_t sharpCount = 0, broadCount = 0;
+        gpu::Buffer main, mis, sky;
+        std::uint32_t mainCount = 0, misCount = 0, skyCount = 0;
     };
-    std::vector<float> splitKey_;
-    std::vector<std::uint8_t> broadPixels_;
-    std::vector<SplitLists> splitLists_;
-    const SplitLists& splitLists(const RenderPush& pc, glm::uvec4 region);
+    std::vector<float> listKey_;
+    std::vector<std::uint8_t> broadPixels_, skyPixels_;
+    std::vector<PixelLists> pixelLists_;
+    const PixelLists& pixelLists(const RenderPush& pc, glm::uvec4 region, bool split, bool sky);
     std::uint32_t resumedDispatches_ = 0;  // since construction (RenderStats)
     // The render kernels (renderer.cpp's kernelFor slots), each created when a pass first needs it.
     std::vector<std::unique_ptr<gpu::Kernel>> kernels_;
