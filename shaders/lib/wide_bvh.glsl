@@ -203,11 +203,11 @@ SRBF_FN Hit traceWideBvh(BVH_PARAM Ray ray, bool anyHit) {
             } else {
                 node = kBvhEmpty;
             }
-            // Speculative traversal (Aila and Laine 2009): a lane holding a leaf range goes on
-            // down the tree until every lane in the subgroup holds one, or it holds two. Any-hit
-            // rays skip the vote (lavapipe loops over the lanes for it) and go on until they hold
-            // two: measured faster for them, slower for closest-hit rays.
-            if (begin1 < end1 || (!anyHit && subgroupAll(begin0 < end0))) break;
+            // Any hit: speculative traversal (Aila and Laine 2009), a lane holding a leaf range
+            // goes on down the tree until every lane in the subgroup holds one, or it holds two.
+            // Closest hit: a lane stops at its first range, whose hits shorten the ray before it
+            // goes on (measured 2-3% faster: lavapipe loops over the lanes for the vote).
+            if (anyHit ? begin1 < end1 || subgroupAll(begin0 < end0) : begin0 < end0) break;
         }
         // The triangles of both ranges, all lanes together.
         uint count0 = end0 - begin0;
