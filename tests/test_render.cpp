@@ -467,6 +467,27 @@ TEST_F(RenderTest, SrbfAtBroadPointsOfAMixedSceneIsCompensatedMis) {
     prepared.camera = before;
 }
 
+TEST_F(RenderTest, MoreMaterialsThanTheKernelsHoldAreRefused) {
+    // Materials live in a uniform buffer's fixed array (kMaxMaterials): one more is refused,
+    // naming the count, before any kernel runs.
+    const auto env = writeEnv("many.exr", 16, 8, [](vec3, int, int) { return vec3(0.5f); });
+    scene::Scene s = sphereScene(env, vec3(0.5f), 8);
+    for (std::uint32_t i = 1; i <= kMaxMaterials; ++i) {
+        scene::Material m = s.materials[0];
+        m.name = "m" + std::to_string(i);
+        s.materials.push_back(m);
+    }
+    const render::PreparedScene prepared = render::prepareScene(s);
+    try {
+        render::Renderer renderer(test::gpuContext(), prepared);
+        ADD_FAILURE() << "a renderer for " << prepared.materials.size() << " materials";
+    } catch (const std::runtime_error& e) {
+        EXPECT_NE(std::string(e.what()).find("the scene has 257 materials; the renderer takes at most 256"),
+                  std::string::npos)
+            << e.what();
+    }
+}
+
 TEST(PreparedScene, MaterialsNamingOneFileShareItsTable) {
     // Twelve uses of one measured file (once beyond the storage buffer range at 8) and a
     // Lambert: one table, one set of sampling distributions.
