@@ -267,7 +267,8 @@ void addBenchMethods(CLI::App& app) {
     cmd->add_option("--methods", args->methods,
                     "Comma-separated: any --method, mis-balance, srbf-products (the paper's product lobes with an env "
                     "share), srbf-paper (no env share, products everywhere, n = 16), srbf-unsplit (srbf without --srbf-split); NAME+comp / NAME+nocomp turn MIS "
-                    "compensation on / off (after an optional +pick2: two picks per sample), NAME:K sets ris/srbf/oracle candidates, NAME@SAMPLER its --sampler; the mis variants are the baselines")
+                    "compensation on / off (after an optional +pick2: two picks per sample), then an optional +nobg: no background pass "
+                    "(--background-pass false), NAME:K sets ris/srbf/oracle candidates, NAME@SAMPLER its --sampler; the mis variants are the baselines")
         ->capture_default_str();
     cmd->add_option("--scale", args->scale, "Scale of the scene's image size (aspect kept)")
         ->capture_default_str()
