@@ -54,7 +54,7 @@ layout(std430, binding = kBindProgress) buffer Progress { uint incomplete; uint 
 #include "lib/integrator.glsl"
 
 // The pixel list of a kFlagPixelList dispatch (R32UI): its length, then each pixel's place in
-// the region as x | y << 16 (Renderer::renderPass splits srbf's pixels between two kernels).
+// the region as x | y << 16 (Renderer::renderPass: srbf's split, the background pass).
 layout(binding = kBindPixels, r32ui) uniform readonly restrict uimageBuffer uPixels;
 
 layout(local_size_x = 8, local_size_y = 8) in;

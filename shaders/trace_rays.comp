@@ -5,7 +5,6 @@
 layout(binding = 0, rgba32ui) uniform readonly restrict uimageBuffer uBvhNodes;
 layout(binding = 1, rgba32ui) uniform readonly restrict uimageBuffer uBvhTris;
 #include "lib/bvh.glsl"
-
 #include "trace_rays_io.glsl"
 
 layout(local_size_x = 64) in;
