@@ -75,9 +75,9 @@ void addRenderArgs(CLI::App* cmd, RenderArgs& args, bool withMethod) {
                     "kernel under a mask, so one kernel for both makes every pixel pay for the resampling)")
         ->capture_default_str();
     cmd->add_option("--background-pass", args.backgroundPass,
-                    "Each pass renders first every pixel's samples while their camera rays miss, with a kernel of the "
-                    "camera ray and the env lookup alone, and the method's kernel the rest (lavapipe runs a kernel's code "
-                    "for every lane that any lane of its group needs)")
+                    "Each pass renders first the pixels whose centre and neighbours' centre rays miss the scene, with a "
+                    "kernel of the camera ray and the env lookup alone, up to a sample that hits; the method's kernel "
+                    "takes the rest (lavapipe runs a kernel's code for every lane that any lane of its group needs)")
         ->capture_default_str();
     cmd->add_option("--keep", args.keep, "srbf (products): product lobes kept per shading point (n)")
         ->capture_default_str()

@@ -72,8 +72,8 @@ struct RenderOptions {
     // the sky render in mis's kernel, the others in srbf's (Renderer::renderPass, srbfBroadPixels),
     // so that they do not pay for the resampling code under lavapipe's masks.
     bool srbfSplit = true;
-    // Each pass starts with the background pass (render_background.comp): every pixel's samples
-    // while their camera rays miss, before the method's kernel takes the rest.
+    // Each pass renders the sky's pixels (skyPixels) first in render_background.comp, their
+    // samples while the camera rays miss, before the method's kernel takes the rest.
     bool backgroundPass = true;
     std::uint32_t oracleCandidates = kOracleCandidates;  // K of kMethodOracle
     // The pixels rendered: x0, y0, x1, y1 (x0 <= x < x1, y0 <= y < y1, row 0 at the top), or all
