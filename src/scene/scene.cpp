@@ -4,6 +4,7 @@
 #include "scene/geometry.h"
 #include "scene/mesh_file.h"
 #include "io/files.h"
+#include "lib/bvh.glsl"
 
 #include <nlohmann/json.hpp>
 
@@ -29,7 +30,8 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 
 constexpr int kMaxImageSize = 16384;
-constexpr double kMaxCoordinate = 1e15;
+// Cameras and vertices alike: the BVH's slab distances stay finite within these (bvh.glsl).
+const double kMaxCoordinate = kBvhMaxCoordinate;
 constexpr int kMaxSphereSubdivisions = 8;  // 1.3 M triangles
 constexpr int kDefaultSphereSubdivisions = 4;
 
@@ -507,8 +509,8 @@ private:
                 geoPath = keyPath(p, "sphere");
                 appendTransformed(geo, sphere(*optional(o, "sphere"), geoPath), m);
             }
-            // The BVH's slab distances stay finite only within these coordinates (kBvhMaxCoordinate);
-            // non-finite vertices are dropped with their triangles (finishObject).
+            // Vertices within kMaxCoordinate (non-finite ones are dropped with their triangles, by
+            // finishObject): the BVH builders would refuse them without naming the scene's object.
             for (const glm::uvec3& t : geo.triangles)
                 for (int k = 0; k < 3; ++k) {
                     const glm::vec3 v = geo.positions[t[k]];
