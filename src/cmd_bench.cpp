@@ -25,7 +25,7 @@
 #include "gpu/buffer.h"
 #include "gpu/context.h"
 #include "gpu/kernel.h"
-#include "lib/bvh.glsl"
+#include "lib/wide_bvh.glsl"
 #include "scene/geometry.h"
 #include "scene/mesh_file.h"
 #include "spv/trace_rays.spv.h"
@@ -123,6 +123,53 @@ std::vector<Ray> shadowRays(const scene::Mesh& mesh, const std::vector<Ray>& pri
     return rays;
 }
 
+// The lockstep model of the wide kernel on lavapipe, which runs a subgroup's invocations as one
+// SIMD program and skips no code: each pass of traceWideBvh's outer loop lasts, in node steps and
+// in triangle tests, as long as its slowest lane's, and at least one of each (a loop's body runs
+// at least once). From the CPU reference's pass log (wideBvhPassLog) for subgroups of
+// consecutive rays, the kernels' invocation order. Any-hit rays are modelled without the
+// speculation vote (the reference's subgroup is one lane).
+struct Lockstep {
+    double laneSteps = 0, groupSteps = 0;  // node steps per ray: its own, and its subgroup's
+    double laneTris = 0, groupTris = 0;    // triangle tests per ray, likewise
+    double missGroups = 0;                 // share of subgroups in which no ray hits
+};
+
+Lockstep lockstepModel(const accel::WideBvh& wide, const std::vector<Ray>& rays, bool anyHit, std::size_t subgroupSize) {
+    const BvhView view = wide.view();
+    std::vector<std::vector<uvec2>> passes(subgroupSize);
+    double laneSteps = 0, laneTris = 0, groupSteps = 0, groupTris = 0;
+    std::size_t groups = 0, missGroups = 0;
+    for (std::size_t first = 0; first < rays.size(); first += subgroupSize, ++groups) {
+        const std::size_t lanes = std::min(subgroupSize, rays.size() - first);
+        bool hit = false;
+        std::size_t outer = 0;
+        for (std::size_t l = 0; l < lanes; ++l) {
+            passes[l].clear();
+            wideBvhPassLog = &passes[l];
+            hit |= traceWideBvh(view, rays[first + l], anyHit).prim != kNoHit;
+            outer = std::max(outer, passes[l].size());
+        }
+        for (std::size_t j = 0; j < outer; ++j) {
+            std::uint32_t steps = 1, tris = 1;
+            for (std::size_t l = 0; l < lanes; ++l) {
+                if (j >= passes[l].size()) continue;
+                steps = std::max(steps, passes[l][j].x);
+                tris = std::max(tris, passes[l][j].y);
+                laneSteps += passes[l][j].x;
+                laneTris += passes[l][j].y;
+            }
+            groupSteps += steps;
+            groupTris += tris;
+        }
+        missGroups += !hit;
+    }
+    wideBvhPassLog = nullptr;
+    const double n = double(rays.size());
+    return Lockstep{laneSteps / n, groupSteps * double(subgroupSize) / n, laneTris / n,
+                    groupTris * double(subgroupSize) / n, double(missGroups) / double(groups)};
+}
+
 struct GpuVariant {
     std::string name;
     std::vector<std::uint32_t> spirv;
@@ -212,6 +259,12 @@ void runBenchRays(const Args& args) {
         std::size_t hitsEmbree = 0, hitsGpu = 0, disagree = 0, otherPrim = 0, otherPrimFarther = 0;
     };
     std::vector<Row> rows;
+    struct ModelRow {
+        std::string mesh, kind;
+        Lockstep model;
+    };
+    std::vector<ModelRow> modelRows;
+    const std::size_t subgroupSize = std::max<std::uint32_t>(ctx.info().subgroupSize, 1u);
     auto stat = [&](const std::vector<double>& v) {
         return args.statistic == "min" ? *std::min_element(v.begin(), v.end()) : median(v);
     };
@@ -303,6 +356,7 @@ void runBenchRays(const Args& args) {
                     cMs[k].push_back(bench::processCpuMs() - c0);
                 }
             }
+            modelRows.push_back({name, anyHit ? "shadow" : "primary", lockstepModel(wide, rays, anyHit, subgroupSize)});
             const double eMed = stat(eMs);
             std::size_t hitsEmbree = 0;
             for (std::uint32_t p : ePrim) hitsEmbree += p != kNoHit;
@@ -358,6 +412,19 @@ void runBenchRays(const Args& args) {
                 "wall time; /binary: the kernel's Mrays per CPU-second over the binary layout's.\nhit/miss: rays one side hits and the other misses; other triangle: both hit, "
                 "different triangles (ties at shared edges or coincident triangles) / of which at distances more than 1e-4 apart.\nload average at end: %s\n",
                 threads, bench::loadAverage().c_str());
+
+    std::printf("\nLockstep model of the wide kernel, subgroups of %zu consecutive rays: per ray, the node steps and "
+                "triangle tests it needs (lane) and those its subgroup runs (subgroup: each pass of the inner loops as "
+                "long as its slowest lane's, at least one); busy = lane / subgroup. Any-hit without the speculation "
+                "vote.\n%-16s %-7s | %7s %8s %5s | %7s %8s %5s | %s\n",
+                subgroupSize, "mesh", "rays", "nodes", "subgroup", "busy", "tris", "subgroup", "busy",
+                "subgroups with no hit");
+    for (const ModelRow& r : modelRows) {
+        const Lockstep& m = r.model;
+        std::printf("%-16s %-7s | %7.2f %8.2f %5.2f | %7.2f %8.2f %5.2f | %.2f\n", r.mesh.c_str(), r.kind.c_str(),
+                    m.laneSteps, m.groupSteps, m.laneSteps / m.groupSteps, m.laneTris, m.groupTris,
+                    m.laneTris / m.groupTris, m.missGroups);
+    }
 }
 
 }  // namespace

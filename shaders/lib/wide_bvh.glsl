@@ -29,11 +29,17 @@
 #ifndef SRBF_WIDE_BVH_GLSL
 #define SRBF_WIDE_BVH_GLSL
 #include "bvh.glsl"
+#ifdef __cplusplus
+#include <vector>
+#endif
 
 SRBF_BEGIN
 
 #ifdef __cplusplus
 inline bool subgroupAll(bool value) { return value; }
+// For the lockstep model of `srbf bench rays`: while set, this thread's traversals append one
+// (node steps, triangles to test) per pass of their outer loop.
+inline thread_local std::vector<uvec2>* wideBvhPassLog = nullptr;
 #endif
 
 const uint kWideBvhWidth = 4u;
@@ -105,7 +111,9 @@ SRBF_FN Hit traceWideBvh(BVH_PARAM Ray ray, bool anyHit) {
         uint end0 = 0u;
         uint begin1 = 0u;
         uint end1 = 0u;
+        uint steps = 0u;
         while (node != kBvhEmpty) {
+            ++steps;
             uvec4 n0 = BVH_NODE(3u * node);
             uvec4 n1 = BVH_NODE(3u * node + 1u);
             uvec4 n2 = BVH_NODE(3u * node + 2u);
@@ -212,6 +220,9 @@ SRBF_FN Hit traceWideBvh(BVH_PARAM Ray ray, bool anyHit) {
         // The triangles of both ranges, all lanes together.
         uint count0 = end0 - begin0;
         uint count = count0 + (end1 - begin1);
+#ifdef __cplusplus
+        if (wideBvhPassLog) wideBvhPassLog->push_back(uvec2(steps, count));
+#endif
         for (uint k = 0u; k < count; ++k) {
             if (intersectSlot(BVH_ARG (k < count0 ? begin0 + k : begin1 + k - count0), ray, sh, hit) && anyHit) return hit;
         }
