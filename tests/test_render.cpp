@@ -131,7 +131,8 @@ void expectGpuMatchesCpu(render::PreparedScene& prepared, render::Renderer& rend
     // srbf's pixel split: the pixels it gives mis's kernel run mis with srbf's push constants.
     const RenderPush first = render::makeRenderPush(prepared, options, 0, 2);
     const std::vector<std::uint8_t> broad =
-        render::srbfSplits(options, first) ? render::srbfBroadPixels(prepared, first) : std::vector<std::uint8_t>();
+        render::srbfSplits(options, first) ? render::srbfBroadPixels(prepared, first, uvec4(0, 0, cam.width, cam.height))
+                                           : std::vector<std::uint8_t>();
     for (int y = 0; y < cam.height; ++y)
         for (int x = 0; x < cam.width; ++x) {
             vec4 sum(0.0f);
@@ -326,9 +327,22 @@ TEST_F(RenderTest, BackgroundPassGivesTheSameImage) {
         s.mesh.material.push_back(0u);
     }
     render::PreparedScene prepared = render::prepareScene(s);
-    const std::vector<std::uint8_t> sky = render::skyPixels(prepared, pc);
+    const std::vector<std::uint8_t> sky = render::skyPixels(prepared, pc, uvec4(0, 0, 24, 24));
     for (uvec2 p : {uvec2(3, 3), uvec2(4, 3), uvec2(3, 4), uvec2(4, 4)}) EXPECT_EQ(sky[p.y * 24 + p.x], 1) << p.x << ", " << p.y;
     EXPECT_EQ(sky[12 * 24 + 12], 0);
+    // A region's classes are the whole image's there: its border pixels look at their neighbours
+    // outside it. Regions cut at every column and row, so that some border crosses the sphere's edge.
+    std::vector<uvec4> regions{uvec4(3, 3, 2, 2), uvec4(0, 0, 24, 24)};
+    for (std::uint32_t k = 1; k < 24; ++k)
+        for (const uvec4 r : {uvec4(k, 0, 24 - k, 24), uvec4(0, k, 24, 24 - k), uvec4(0, 0, k, 24), uvec4(0, 0, 24, k)})
+            regions.push_back(r);
+    for (const uvec4 r : regions) {
+        const std::vector<std::uint8_t> part = render::skyPixels(prepared, pc, r);
+        ASSERT_EQ(part.size(), std::size_t(r.z) * r.w);
+        for (std::uint32_t y = 0; y < r.w; ++y)
+            for (std::uint32_t x = 0; x < r.z; ++x)
+                ASSERT_EQ(part[y * r.z + x], sky[(r.y + y) * 24 + r.x + x]) << r.x << ", " << r.y << ": " << x << ", " << y;
+    }
     // srbf too, whose pixel split puts the sky's pixels that hit into mis's kernel.
     render::setSrbfLobes(prepared, {{vec3(0, 1, 0), 0.5f, vec3(0.3f)}}, {{{{vec3(0, 0, 1), 2.0f, vec3(0.2f)}}}});
     render::Renderer renderer(test::gpuContext(), prepared);

@@ -305,26 +305,31 @@ gpu::Kernel& Renderer::kernel(std::size_t slot) {
 
 namespace {
 
-// 1 where `centre` holds at the pixel's centre and at its neighbours', per pixel of the image
-// (evaluated on the CPU's threads).
+// 1 where `centre` holds at the pixel's centre and at its neighbours', per pixel of the region
+// (x, y, width, height in the image; row-major), evaluated on the CPU's threads at the region's
+// pixels and the image's pixels around it.
 template <class Centre>
-std::vector<std::uint8_t> neighbourhoodsWhere(const RenderPush& pc, const Centre& centre) {
-    std::vector<std::uint8_t> centres(std::size_t(pc.width) * pc.height, 0);
+std::vector<std::uint8_t> neighbourhoodsWhere(const RenderPush& pc, glm::uvec4 region, const Centre& centre) {
+    const std::uint32_t x0 = region.x > 0 ? region.x - 1 : 0, y0 = region.y > 0 ? region.y - 1 : 0;
+    const std::uint32_t x1 = std::min(region.x + region.z + 1, pc.width), y1 = std::min(region.y + region.w + 1, pc.height);
+    const std::uint32_t w = x1 - x0;
+    std::vector<std::uint8_t> centres(std::size_t(w) * (y1 - y0), 0);
     const unsigned threads = std::max(1u, std::min(8u, std::thread::hardware_concurrency()));
     std::vector<std::thread> pool;
     for (unsigned t = 0; t < threads; ++t)
         pool.emplace_back([&, t] {
-            for (std::uint32_t y = t; y < pc.height; y += threads)
-                for (std::uint32_t x = 0; x < pc.width; ++x)
-                    centres[std::size_t(y) * pc.width + x] = centre(glm::uvec2(x, y)) ? 1 : 0;
+            for (std::uint32_t y = y0 + t; y < y1; y += threads)
+                for (std::uint32_t x = x0; x < x1; ++x)
+                    centres[std::size_t(y - y0) * w + (x - x0)] = centre(glm::uvec2(x, y)) ? 1 : 0;
         });
     for (std::thread& th : pool) th.join();
-    std::vector<std::uint8_t> out = centres;
-    for (std::uint32_t y = 0; y < pc.height; ++y)
-        for (std::uint32_t x = 0; x < pc.width; ++x)
-            for (std::uint32_t v = y > 0 ? y - 1 : 0; v <= std::min(y + 1, pc.height - 1); ++v)
-                for (std::uint32_t u = x > 0 ? x - 1 : 0; u <= std::min(x + 1, pc.width - 1); ++u)
-                    if (!centres[std::size_t(v) * pc.width + u]) out[std::size_t(y) * pc.width + x] = 0;
+    std::vector<std::uint8_t> out(std::size_t(region.z) * region.w, 1);
+    for (std::uint32_t y = region.y; y < region.y + region.w; ++y)
+        for (std::uint32_t x = region.x; x < region.x + region.z; ++x)
+            for (std::uint32_t v = std::max(y, y0 + 1) - 1; v <= std::min(y + 1, y1 - 1); ++v)
+                for (std::uint32_t u = std::max(x, x0 + 1) - 1; u <= std::min(x + 1, x1 - 1); ++u)
+                    if (!centres[std::size_t(v - y0) * w + (u - x0)])
+                        out[std::size_t(y - region.y) * region.z + (x - region.x)] = 0;
     return out;
 }
 
@@ -333,16 +338,16 @@ std::vector<std::uint8_t> neighbourhoodsWhere(const RenderPush& pc, const Centre
 // A pixel beside a sharp centre is sharp too: its samples, jittered over the pixel, may reach
 // the sharp surface (silhouettes, material edges), where mis is the worse technique (grazing
 // highlights of the sun on the Cayman sphere's rim).
-std::vector<std::uint8_t> srbfBroadPixels(const PreparedScene& scene, const RenderPush& pc) {
+std::vector<std::uint8_t> srbfBroadPixels(const PreparedScene& scene, const RenderPush& pc, glm::uvec4 region) {
     const SceneView view = scene.view();
-    return neighbourhoodsWhere(pc, [&](glm::uvec2 pixel) { return srbfPixelIsBroad(view, pc, pixel); });
+    return neighbourhoodsWhere(pc, region, [&](glm::uvec2 pixel) { return srbfPixelIsBroad(view, pc, pixel); });
 }
 
 // Beside a centre that hits, a pixel's jittered samples may hit too, which the background pass
 // hands on to the method's kernel: the margin keeps those few.
-std::vector<std::uint8_t> skyPixels(const PreparedScene& scene, const RenderPush& pc) {
+std::vector<std::uint8_t> skyPixels(const PreparedScene& scene, const RenderPush& pc, glm::uvec4 region) {
     const SceneView view = scene.view();
-    return neighbourhoodsWhere(pc, [&](glm::uvec2 pixel) {
+    return neighbourhoodsWhere(pc, region, [&](glm::uvec2 pixel) {
         return traceWideBvh(view.bvh, cameraRay(pc, glm::vec2(pixel) + glm::vec2(0.5f)), false).prim == kNoHit;
     });
 }
@@ -464,16 +469,16 @@ const Renderer::PixelLists& Renderer::pixelLists(const RenderPush& pc, glm::uvec
     if (key != listKey_) {
         listKey_ = key;
         pixelLists_.clear();
-        broadPixels_ = split ? srbfBroadPixels(scene_, pc) : std::vector<std::uint8_t>();
-        skyPixels_ = sky ? skyPixels(scene_, pc) : std::vector<std::uint8_t>();
     }
     for (const PixelLists& l : pixelLists_)
         if (l.region == region) return l;
+    const std::vector<std::uint8_t> broadPixels = split ? srbfBroadPixels(scene_, pc, region) : std::vector<std::uint8_t>();
+    const std::vector<std::uint8_t> skyPixels = sky ? render::skyPixels(scene_, pc, region) : std::vector<std::uint8_t>();
     std::vector<std::uint32_t> main{0u}, mis{0u}, skyList{0u};  // the length first
     for (std::uint32_t y = 0; y < region.w; ++y)
         for (std::uint32_t x = 0; x < region.z; ++x) {
-            const std::size_t i = std::size_t(region.y + y) * pc.width + region.x + x;
-            (sky && skyPixels_[i] ? skyList : split && broadPixels_[i] ? mis : main).push_back(x | y << 16);
+            const std::size_t i = std::size_t(y) * region.z + x;
+            (sky && skyPixels[i] ? skyList : split && broadPixels[i] ? mis : main).push_back(x | y << 16);
         }
     PixelLists l;
     l.region = region;

@@ -43,13 +43,14 @@ bool needsSrbfLobes(const RenderOptions& options);
 // (RenderOptions::srbfSplit): those srbfBroadPixels marks render with `pc` but method
 // kMethodMis, the others with `pc`.
 bool srbfSplits(const RenderOptions& options, const RenderPush& pc);
-// The split's classes, per pixel of the image (row-major): 1 where a pixel renders in mis's
-// kernel, that is where its centre and its neighbours' centres are all broad (srbfPixelIsBroad,
-// on the CPU; pc gives the camera and the settings).
-std::vector<std::uint8_t> srbfBroadPixels(const PreparedScene& scene, const RenderPush& pc);
-// The background pass's pixels (RenderOptions::backgroundPass), per pixel of the image: 1 where
-// the camera rays through its centre and its neighbours' centres all miss the scene.
-std::vector<std::uint8_t> skyPixels(const PreparedScene& scene, const RenderPush& pc);
+// The split's classes, per pixel of `region` (x, y, width, height in the image; row-major): 1
+// where a pixel renders in mis's kernel, that is where its centre and its neighbours' centres
+// (in the image, also outside the region) are all broad (srbfPixelIsBroad, on the CPU; pc gives
+// the camera and the settings).
+std::vector<std::uint8_t> srbfBroadPixels(const PreparedScene& scene, const RenderPush& pc, glm::uvec4 region);
+// The background pass's pixels (RenderOptions::backgroundPass), per pixel of `region`, likewise:
+// 1 where the camera rays through its centre and its neighbours' centres all miss the scene.
+std::vector<std::uint8_t> skyPixels(const PreparedScene& scene, const RenderPush& pc, glm::uvec4 region);
 
 class Renderer {
 public:
@@ -89,7 +90,7 @@ private:
     gpu::Buffer progress_;    // render_body.glsl's Progress, sized to the camera at each pass
     gpu::Buffer noPixels_;    // kBindPixels of a dispatch without a pixel list
     // The pixel lists of a pass (renderPass; kBindPixels, the length first) per region rendered,
-    // from the classes of the image's pixels for the camera and settings of `listKey_`: the sky
+    // from the classes of the region's pixels for the camera and settings of `listKey_`: the sky
     // (skyPixels) when there is a background pass, srbf's broad pixels (srbfBroadPixels) less
     // the sky when srbf splits, and the rest, which render with the pass's own kernel.
     struct PixelLists {
@@ -98,7 +99,6 @@ private:
         std::uint32_t mainCount = 0, misCount = 0, skyCount = 0;
     };
     std::vector<float> listKey_;
-    std::vector<std::uint8_t> broadPixels_, skyPixels_;
     std::vector<PixelLists> pixelLists_;
     const PixelLists& pixelLists(const RenderPush& pc, glm::uvec4 region, bool split, bool sky);
     std::uint32_t resumedDispatches_ = 0;  // since construction (RenderStats)
