@@ -14,12 +14,13 @@ srbf_add_shaders(srbf_kernels
   test_sg.comp
   test_texel.comp
   test_rgl.comp
-  trace_rays.comp
-  trace_rays_wide.comp
   render_background.comp
   ${render_kernels}
   preview_display.comp
 )
+# The ray-tracing kernels of the tests and `bench rays`, one per kind of ray (trace_rays.comp).
+srbf_add_shader_variants(srbf_kernels _closest SRBF_ANY_HIT=0 trace_rays.comp trace_rays_wide.comp)
+srbf_add_shader_variants(srbf_kernels _any SRBF_ANY_HIT=1 trace_rays.comp trace_rays_wide.comp)
 # The render kernels without the RGL materials' code (material.glsl's SRBF_RGL), which the
 # renderer runs on scenes that have none.
 srbf_add_shader_variants(srbf_kernels _norgl SRBF_RGL=0

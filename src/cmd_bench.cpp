@@ -1,8 +1,9 @@
 // `srbf bench ...`: benchmarks that print figures (no pass/fail). `bench rays` traces the same
 // primary and shadow rays with the GPU kernels of both BVH layouts (shaders/trace_rays.comp,
-// binary; trace_rays_wide.comp, 4-wide) and with Embree on all cores, in one run, and prints
-// Mrays/s of each and their ratio.
+// binary; trace_rays_wide.comp, 4-wide; each built once per kind of ray) and with Embree on all
+// cores, in one run, and prints Mrays/s of each and their ratio.
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -28,8 +29,10 @@
 #include "lib/wide_bvh.glsl"
 #include "scene/geometry.h"
 #include "scene/mesh_file.h"
-#include "spv/trace_rays.spv.h"
-#include "spv/trace_rays_wide.spv.h"
+#include "spv/trace_rays_any.spv.h"
+#include "spv/trace_rays_closest.spv.h"
+#include "spv/trace_rays_wide_any.spv.h"
+#include "spv/trace_rays_wide_closest.spv.h"
 
 #ifndef SRBF_SOURCE_DIR
 #define SRBF_SOURCE_DIR "."
@@ -172,7 +175,8 @@ Lockstep lockstepModel(const accel::WideBvh& wide, const std::vector<Ray>& rays,
 
 struct GpuVariant {
     std::string name;
-    std::vector<std::uint32_t> spirv;
+    std::vector<std::uint32_t> spirv;  // traces primary rays, and shadow rays unless spirvAny is set
+    std::vector<std::uint32_t> spirvAny;
     bool wide = false;  // traverses the 4-wide layout (else the binary one)
 };
 
@@ -233,15 +237,17 @@ void runBenchRays(const Args& args) {
 
     gpu::Context ctx(gpu::ContextOptions{.validation = false, .device = args.device});
     std::vector<GpuVariant> variants;
-    variants.push_back({"binary", std::vector<std::uint32_t>(std::begin(kSpv_trace_rays), std::end(kSpv_trace_rays))});
-    variants.push_back(
-        {"wide", std::vector<std::uint32_t>(std::begin(kSpv_trace_rays_wide), std::end(kSpv_trace_rays_wide)), true});
+    auto words = [](std::span<const std::uint32_t> spv) { return std::vector<std::uint32_t>(spv.begin(), spv.end()); };
+    variants.push_back({"binary", words(kSpv_trace_rays_closest), words(kSpv_trace_rays_any)});
+    variants.push_back({"wide", words(kSpv_trace_rays_wide_closest), words(kSpv_trace_rays_wide_any), true});
     for (const std::string& f : args.spirv) variants.push_back({std::filesystem::path(f).filename().string(), readSpirv(f)});
     for (const std::string& f : args.spirvWide)
-        variants.push_back({std::filesystem::path(f).filename().string(), readSpirv(f), true});
-    std::vector<std::unique_ptr<gpu::Kernel>> kernels;
+        variants.push_back({std::filesystem::path(f).filename().string(), readSpirv(f), {}, true});
+    // Per variant, the kernels of primary and of shadow rays.
+    std::vector<std::array<std::unique_ptr<gpu::Kernel>, 2>> kernels;
     for (const GpuVariant& v : variants)
-        kernels.push_back(std::make_unique<gpu::Kernel>(ctx, v.name, v.spirv, 8));
+        kernels.push_back({std::make_unique<gpu::Kernel>(ctx, v.name, v.spirv, 8),
+                           std::make_unique<gpu::Kernel>(ctx, v.name, v.spirvAny.empty() ? v.spirv : v.spirvAny, 8)});
 
     std::printf("machine: %s, %u cores (Embree on %u threads); Vulkan device %s, driver %s\n", bench::cpuModel().c_str(),
                 std::thread::hardware_concurrency(), threads, ctx.info().name.c_str(), ctx.info().driver.c_str());
@@ -338,7 +344,7 @@ void runBenchRays(const Args& args) {
             for (const GpuVariant& v : variants) groups.push_back(gpu::groupsFor(rays.size(), localSizeX(v.spirv)));
             auto runKernel = [&](std::size_t k) {
                 const bool w = variants[k].wide;
-                return kernels[k]->run({w ? &units : &nodes, w ? &units : &tris, &rayBuf, &hitBuf}, groups[k], 1, 1,
+                return kernels[k][anyHit]->run({w ? &units : &nodes, w ? &units : &tris, &rayBuf, &hitBuf}, groups[k], 1, 1,
                                        &push, sizeof(push));
             };
             for (std::size_t k = 0; k < kernels.size(); ++k) runKernel(k);  // warm-up: lavapipe compiles at the first dispatch
@@ -458,8 +464,9 @@ void addBench(CLI::App& app) {
         ->check(CLI::IsMember({"median", "min"}));
     cmd->add_option("--device", args->device, "Vulkan device: index or name substring (see `srbf info`)");
     cmd->add_option("--spirv", args->spirv,
-                    "Also time these trace_rays SPIR-V builds (same bindings and push constants)");
-    cmd->add_option("--spirv-wide", args->spirvWide, "Also time these trace_rays_wide SPIR-V builds");
+                    "Also time these trace_rays SPIR-V builds (same bindings and push constants; each traces "
+                    "both kinds of rays, told by the push constant anyHit)");
+    cmd->add_option("--spirv-wide", args->spirvWide, "Also time these trace_rays_wide SPIR-V builds (likewise)");
     cmd->add_option("--grid", args->grid,
                     "Also trace a grid of N x N copies of the first mesh (a large mesh; 0: none)")
         ->capture_default_str()

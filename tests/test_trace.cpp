@@ -17,8 +17,10 @@
 #include "gpu/kernel.h"
 #include "lib/bvh.glsl"
 #include "mesh_util.h"
-#include "spv/trace_rays.spv.h"
-#include "spv/trace_rays_wide.spv.h"
+#include "spv/trace_rays_any.spv.h"
+#include "spv/trace_rays_closest.spv.h"
+#include "spv/trace_rays_wide_any.spv.h"
+#include "spv/trace_rays_wide_closest.spv.h"
 
 using namespace srbf;
 using srbf::test::TestMesh;
@@ -88,12 +90,14 @@ std::vector<Hit> traceGpu(const Accel& a, const std::vector<Ray>& rays, bool any
     gpu::Buffer rayBuf(ctx, rays.size() * sizeof(Ray), 0, VK_FORMAT_R32G32B32A32_UINT);
     rayBuf.upload(std::span<const Ray>(rays));
     gpu::Buffer hitBuf(ctx, rays.size() * 16, 0, VK_FORMAT_R32G32B32A32_UINT);
-    static gpu::Kernel binaryKernel(ctx, "trace_rays", {kSpv_trace_rays, sizeof(kSpv_trace_rays) / 4}, 8);
-    static gpu::Kernel wideKernel(ctx, "trace_rays_wide", {kSpv_trace_rays_wide, sizeof(kSpv_trace_rays_wide) / 4}, 8);
+    static gpu::Kernel kernels[2][2] = {
+        {{ctx, "trace_rays_closest", kSpv_trace_rays_closest, 8}, {ctx, "trace_rays_any", kSpv_trace_rays_any, 8}},
+        {{ctx, "trace_rays_wide_closest", kSpv_trace_rays_wide_closest, 8},
+         {ctx, "trace_rays_wide_any", kSpv_trace_rays_wide_any, 8}}};
     struct {
         std::uint32_t count, anyHit;
     } push{std::uint32_t(rays.size()), anyHit ? 1u : 0u};
-    (a.wide ? wideKernel : binaryKernel)
+    kernels[a.wide][anyHit]
         .run({&nodes, &tris, &rayBuf, &hitBuf}, gpu::groupsFor(rays.size(), 64), 1, 1, &push, sizeof(push));
     std::vector<vec4> raw = hitBuf.download<vec4>(rays.size());
     std::vector<Hit> hits(rays.size());
