@@ -3,8 +3,8 @@
 // Used by tests/test_trace.cpp and `srbf bench rays`, built twice (shaders/CMakeLists.txt):
 // SRBF_ANY_HIT = 0 (_closest) or 1 (_any) fixes the kind. lavapipe executes both sides of every
 // branch under a mask, and each loop's body at least once, so a kernel holding both traversals
-// pays for a pass of the unused one on every subgroup (6-25% of `bench rays`' time). Built
-// without SRBF_ANY_HIT (as `--spirv` variants may be), it reads the kind from pc.anyHit.
+// pays for a pass of the unused one on every subgroup. Built without SRBF_ANY_HIT (as `--spirv`
+// variants may be), it reads the kind from pc.anyHit.
 #extension GL_GOOGLE_include_directive : require
 layout(binding = 0, rgba32ui) uniform readonly restrict uimageBuffer uBvhNodes;
 layout(binding = 1, rgba32ui) uniform readonly restrict uimageBuffer uBvhTris;
