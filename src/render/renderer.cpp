@@ -326,8 +326,8 @@ std::vector<std::uint8_t> neighbourhoodsWhere(const RenderPush& pc, glm::uvec4 r
     std::vector<std::uint8_t> out(std::size_t(region.z) * region.w, 1);
     for (std::uint32_t y = region.y; y < region.y + region.w; ++y)
         for (std::uint32_t x = region.x; x < region.x + region.z; ++x)
-            for (std::uint32_t v = std::max(y, y0 + 1) - 1; v <= std::min(y + 1, y1 - 1); ++v)
-                for (std::uint32_t u = std::max(x, x0 + 1) - 1; u <= std::min(x + 1, x1 - 1); ++u)
+            for (std::uint32_t v = y > y0 ? y - 1 : y; v <= std::min(y + 1, y1 - 1); ++v)
+                for (std::uint32_t u = x > x0 ? x - 1 : x; u <= std::min(x + 1, x1 - 1); ++u)
                     if (!centres[std::size_t(v - y0) * w + (u - x0)])
                         out[std::size_t(y - region.y) * region.z + (x - region.x)] = 0;
     return out;
